@@ -1,0 +1,128 @@
+//! The contract between the generic FMI layer and one model core.
+//!
+//! A model core only computes and gets/sets values. Everything FMI-specific
+//! (the state machine and its allowed-state mask, argument and pointer checks,
+//! causality/variability rules for `fmi2Set*`, the refusal of non-finite reals,
+//! logging, the FMU-state envelope with version and checksum, reset) lives in
+//! the layer, once, for every FMU of the project.
+
+use std::path::Path;
+
+use crate::description::ModelDescription;
+
+/// Where a model sends diagnostic messages. Implemented by the layer's logger,
+/// which forwards to the host's `fmi2CallbackLogger` when the category is enabled.
+pub trait Log {
+    /// Log an informational message in a model-defined category
+    /// (one of the categories the model's description declares).
+    fn info(&self, category: &str, message: &str);
+    /// Log a warning (category `logStatusWarning`).
+    fn warning(&self, message: &str);
+}
+
+/// One FMU's model core.
+///
+/// The layer guarantees, before calling any method:
+/// - the call is allowed in the current FMI state;
+/// - every value reference exists in [`Model::description`] with the right base type;
+/// - for setters: the variable's causality and variability allow setting it now,
+///   and every real in the call is finite;
+/// - setters are two-phase: [`Model::check_real`] (and friends) is called for every
+///   element of an `fmi2Set*` array first, and only if all pass are the values applied
+///   with [`Model::set_real`]; so a refused call leaves the instance untouched.
+///
+/// Errors are returned as `Err(message)`; the layer logs the message and returns
+/// `fmi2Error`. A model never panics on purpose; if it does, the layer catches the
+/// panic at the C boundary and reports `fmi2Fatal`.
+pub trait Model: Sized + Clone + Send + 'static {
+    /// The `modelIdentifier`, also the base name of the shared library.
+    const MODEL_IDENTIFIER: &'static str;
+
+    /// Create a fresh instance. `resources` is the FMU's unpacked `resources/`
+    /// folder when the host gave a usable `fmuResourceLocation`.
+    fn instantiate(resources: Option<&Path>, log: &dyn Log) -> Result<Self, String>;
+
+    /// The variable table this instance serves (its GUID is checked against the host's).
+    fn description(&self) -> &ModelDescription;
+
+    /// Read a Real variable.
+    fn get_real(&self, vr: u32) -> f64;
+    /// Validate a Real value before it is applied (beyond finiteness, which the layer checks).
+    fn check_real(&self, vr: u32, value: f64) -> Result<(), String> {
+        let _ = (vr, value);
+        Ok(())
+    }
+    /// Apply a Real value that passed [`Model::check_real`].
+    fn set_real(&mut self, vr: u32, value: f64);
+
+    /// Read an Integer variable.
+    fn get_integer(&self, vr: u32) -> i32 {
+        let _ = vr;
+        0
+    }
+    /// Validate an Integer value.
+    fn check_integer(&self, vr: u32, value: i32) -> Result<(), String> {
+        let _ = (vr, value);
+        Ok(())
+    }
+    /// Apply an Integer value that passed [`Model::check_integer`].
+    fn set_integer(&mut self, vr: u32, value: i32) {
+        let _ = (vr, value);
+    }
+
+    /// Read a Boolean variable.
+    fn get_boolean(&self, vr: u32) -> bool {
+        let _ = vr;
+        false
+    }
+    /// Validate a Boolean value.
+    fn check_boolean(&self, vr: u32, value: bool) -> Result<(), String> {
+        let _ = (vr, value);
+        Ok(())
+    }
+    /// Apply a Boolean value that passed [`Model::check_boolean`].
+    fn set_boolean(&mut self, vr: u32, value: bool) {
+        let _ = (vr, value);
+    }
+
+    /// Read a String variable.
+    fn get_string(&self, vr: u32) -> &str {
+        let _ = vr;
+        ""
+    }
+    /// Validate a String value.
+    fn check_string(&self, vr: u32, value: &str) -> Result<(), String> {
+        let _ = (vr, value);
+        Ok(())
+    }
+    /// Apply a String value that passed [`Model::check_string`].
+    fn set_string(&mut self, vr: u32, value: &str) {
+        let _ = (vr, value);
+    }
+
+    /// `fmi2SetupExperiment` + `fmi2EnterInitializationMode`.
+    fn enter_initialization(
+        &mut self,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Result<(), String> {
+        let _ = (start_time, stop_time);
+        Ok(())
+    }
+    /// `fmi2ExitInitializationMode`: validate parameters, run design checks, set initial state.
+    /// On `Err` the layer restores the instance to what it was before the call.
+    fn exit_initialization(&mut self, log: &dyn Log) -> Result<(), String>;
+    /// `fmi2DoStep` over `[t, t + h)`; `h > 0` and finite is checked by the layer.
+    /// On `Err` the layer leaves the instance in the error state.
+    fn do_step(&mut self, t: f64, h: f64, log: &dyn Log) -> Result<(), String>;
+
+    /// The current simulation time (for `fmi2GetRealStatus(fmi2LastSuccessfulTime)`).
+    fn time(&self) -> f64;
+
+    /// Serialize the complete instance state (design included) for `fmi2SerializeFMUstate`.
+    /// The layer wraps it in an envelope with format version, GUID and checksum.
+    fn serialize(&self, out: &mut Vec<u8>);
+    /// Rebuild an instance from [`Model::serialize`] output; `self` is the receiving
+    /// instance (same GUID). Must not modify `self` on error.
+    fn deserialize(&self, bytes: &[u8]) -> Result<Self, String>;
+}

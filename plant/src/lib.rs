@@ -1,0 +1,1 @@
+//! The flexible-joint plant and its FMU (work in progress).

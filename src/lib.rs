@@ -1,0 +1,1 @@
+//! udesmc: the observer-based sliding-mode controller of the paper (work in progress).
