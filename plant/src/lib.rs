@@ -7,3 +7,8 @@
 //!   [`fmu::description`].
 
 pub mod physics;
+pub mod fmu;
+
+// The C ABI (fmi2Instantiate, fmi2DoStep, ...) comes from the shared FMI layer.
+// TODO: enable once `fmi_layer::export_fmi2!` has landed (fmi-layer/src/abi.rs).
+// fmi_layer::export_fmi2!(fmu::FlexibleJointFmu);
