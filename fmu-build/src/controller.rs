@@ -1,0 +1,69 @@
+//! The controller FMU `UdeSmcController` (root crate `udesmc`).
+//!
+//! Everything fmu-build needs from the controller crate goes through this module:
+//! - `udesmc::config::Config::from_toml_str(&str) -> Result<Config, String>`;
+//! - `udesmc::fmu::description(&Config) -> Result<ModelDescription, String>`,
+//!   where `Err` means a design check failed;
+//! - `udesmc::design::report(&Config) -> Result<String, String>`.
+
+use fmi_layer::ModelDescription;
+
+/// modelIdentifier of the controller FMU (also the file name of the FMU and of its XML).
+pub const MODEL_IDENTIFIER: &str = "UdeSmcController";
+
+/// The crate (cargo package) whose cdylib is the controller FMU's binary.
+pub const CRATE: &str = "udesmc";
+
+/// What packaging the controller needs from one configuration file.
+#[derive(Debug, Clone)]
+pub struct Designed {
+    /// The variable table of the FMU built with this configuration.
+    pub description: ModelDescription,
+    /// The human-readable design report (also put into the FMU's documentation).
+    pub report: String,
+}
+
+/// Why a configuration cannot be packaged.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DesignError {
+    /// The TOML does not parse into a configuration.
+    Config(String),
+    /// A design check rejected the configuration.
+    Design(String),
+    /// This build of fmu-build cannot call the controller crate.
+    Unavailable(String),
+}
+
+impl std::fmt::Display for DesignError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DesignError::Config(e) => write!(f, "invalid controller configuration: {e}"),
+            DesignError::Design(e) => write!(f, "controller design check failed: {e}"),
+            DesignError::Unavailable(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// Parses the configuration text and runs the design: the variable table and the report.
+#[cfg(feature = "controller-api")]
+pub fn design(config_toml: &str) -> Result<Designed, DesignError> {
+    let config = udesmc::config::Config::from_toml_str(config_toml).map_err(DesignError::Config)?;
+    let description = udesmc::fmu::description(&config).map_err(DesignError::Design)?;
+    let report = udesmc::design::report(&config).map_err(DesignError::Design)?;
+    Ok(Designed {
+        description,
+        report,
+    })
+}
+
+/// Parses the configuration text and runs the design; this build of fmu-build lacks
+/// the `controller-api` feature, so it always fails with [`DesignError::Unavailable`].
+#[cfg(not(feature = "controller-api"))]
+pub fn design(config_toml: &str) -> Result<Designed, DesignError> {
+    let _ = config_toml;
+    Err(DesignError::Unavailable(
+        "this fmu-build was built without the `controller-api` feature \
+         (the udesmc config/fmu/design API had not landed yet)"
+            .into(),
+    ))
+}

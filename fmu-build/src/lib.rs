@@ -1,0 +1,16 @@
+//! `fmu-build`: builds and packages the udesmc FMUs.
+//!
+//! - [`xml`]: `modelDescription.xml` from a [`fmi_layer::ModelDescription`];
+//! - [`doc`]: the generated `documentation/index.html`;
+//! - [`package`]: the `.fmu` zip archive, written atomically;
+//! - [`cargo`]: the release build of the two cdylibs and where they land;
+//! - [`controller`], [`plant`]: the two models' packaging APIs;
+//! - [`run`]: the command-line driver used by `main`.
+
+pub mod cargo;
+pub mod controller;
+pub mod doc;
+pub mod package;
+pub mod plant;
+pub mod run;
+pub mod xml;

@@ -1,0 +1,212 @@
+//! The `.fmu` archive: a zip with the FMI 2.0 layout, written atomically.
+//!
+//! The archive is written to a hidden temporary file in the output directory and renamed
+//! onto `<modelIdentifier>.fmu` only when it is complete, so a failed build leaves no
+//! partial FMU, and a previous good FMU stays in place until the new one replaces it.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, ZipWriter};
+
+/// The platform directory under `binaries/`.
+pub const PLATFORM: &str = "linux64";
+
+/// Everything that goes into one FMU.
+#[derive(Debug, Clone)]
+pub struct FmuContents {
+    /// modelIdentifier: names the `.fmu`, and the `.so` inside it.
+    pub model_identifier: String,
+    /// The text of `modelDescription.xml`.
+    pub model_description_xml: String,
+    /// The built shared library, stored as `binaries/linux64/<modelIdentifier>.so`.
+    pub library: PathBuf,
+    /// Files under `resources/`, as (path relative to `resources/`, bytes).
+    pub resources: Vec<(String, Vec<u8>)>,
+    /// The text of `documentation/index.html`.
+    pub documentation_html: String,
+}
+
+/// Path of the finished FMU for `model_identifier` in `out_dir`.
+pub fn fmu_path(out_dir: &Path, model_identifier: &str) -> PathBuf {
+    out_dir.join(format!("{model_identifier}.fmu"))
+}
+
+/// Deletes the temporary file unless [`TempFile::keep`] was called.
+struct TempFile {
+    path: PathBuf,
+    armed: bool,
+}
+
+impl TempFile {
+    fn keep(mut self) {
+        self.armed = false;
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        if self.armed {
+            let _ = fs::remove_file(&self.path);
+        }
+    }
+}
+
+/// Writes `<out_dir>/<modelIdentifier>.fmu` and returns its path.
+///
+/// On error nothing is left behind, and an existing FMU of the same name is untouched.
+pub fn write_fmu(out_dir: &Path, contents: &FmuContents) -> Result<PathBuf, String> {
+    let id = &contents.model_identifier;
+    let library = fs::read(&contents.library)
+        .map_err(|e| format!("cannot read {}: {e}", contents.library.display()))?;
+    fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
+    let final_path = fmu_path(out_dir, id);
+    let temp = TempFile {
+        path: out_dir.join(format!(".{id}.fmu.partial-{}", std::process::id())),
+        armed: true,
+    };
+    let file = File::create(&temp.path)
+        .map_err(|e| format!("cannot create {}: {e}", temp.path.display()))?;
+    let ctx = |e: &dyn std::fmt::Display| format!("writing {}: {e}", final_path.display());
+
+    let mut zip = ZipWriter::new(BufWriter::new(file));
+    let dir = SimpleFileOptions::default().unix_permissions(0o755);
+    let text = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    let binary = text.unix_permissions(0o755);
+
+    let add = |zip: &mut ZipWriter<_>, name: &str, opts, bytes: &[u8]| {
+        zip.start_file(name, opts).map_err(|e| ctx(&e))?;
+        zip.write_all(bytes).map_err(|e| ctx(&e))
+    };
+    add(
+        &mut zip,
+        "modelDescription.xml",
+        text,
+        contents.model_description_xml.as_bytes(),
+    )?;
+    for d in ["binaries/", &format!("binaries/{PLATFORM}/")] {
+        zip.add_directory(d, dir).map_err(|e| ctx(&e))?;
+    }
+    add(
+        &mut zip,
+        &format!("binaries/{PLATFORM}/{id}.so"),
+        binary,
+        &library,
+    )?;
+    zip.add_directory("resources/", dir).map_err(|e| ctx(&e))?;
+    for (name, bytes) in &contents.resources {
+        if name.starts_with('/') || name.split('/').any(|c| c == ".." || c.is_empty()) {
+            return Err(format!("bad resource path {name:?}"));
+        }
+        add(&mut zip, &format!("resources/{name}"), text, bytes)?;
+    }
+    zip.add_directory("documentation/", dir)
+        .map_err(|e| ctx(&e))?;
+    add(
+        &mut zip,
+        "documentation/index.html",
+        text,
+        contents.documentation_html.as_bytes(),
+    )?;
+    let writer = zip.finish().map_err(|e| ctx(&e))?;
+    let file = writer.into_inner().map_err(|e| ctx(&e.error()))?;
+    file.sync_all().map_err(|e| ctx(&e))?;
+    drop(file);
+    fs::rename(&temp.path, &final_path).map_err(|e| ctx(&e))?;
+    temp.keep();
+    Ok(final_path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read;
+
+    fn contents(lib: PathBuf) -> FmuContents {
+        FmuContents {
+            model_identifier: "Thing".into(),
+            model_description_xml: "<fmiModelDescription/>\n".into(),
+            library: lib,
+            resources: vec![("config.toml".into(), b"a = 1\n".to_vec())],
+            documentation_html: "<html></html>\n".into(),
+        }
+    }
+
+    #[test]
+    fn writes_the_fmi_layout() {
+        let dir = tempfile::tempdir().unwrap();
+        let lib = dir.path().join("libthing.so");
+        fs::write(&lib, b"\x7fELF fake").unwrap();
+        let out = dir.path().join("out");
+        let p = write_fmu(&out, &contents(lib)).unwrap();
+        assert_eq!(p, out.join("Thing.fmu"));
+        let mut z = zip::ZipArchive::new(File::open(&p).unwrap()).unwrap();
+        let mut names: Vec<String> = z.file_names().map(str::to_string).collect();
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                "binaries/",
+                "binaries/linux64/",
+                "binaries/linux64/Thing.so",
+                "documentation/",
+                "documentation/index.html",
+                "modelDescription.xml",
+                "resources/",
+                "resources/config.toml",
+            ]
+        );
+        let mut so = Vec::new();
+        z.by_name("binaries/linux64/Thing.so")
+            .unwrap()
+            .read_to_end(&mut so)
+            .unwrap();
+        assert_eq!(so, b"\x7fELF fake");
+        let mut cfg = String::new();
+        z.by_name("resources/config.toml")
+            .unwrap()
+            .read_to_string(&mut cfg)
+            .unwrap();
+        assert_eq!(cfg, "a = 1\n");
+        // Only the finished FMU is left in the output directory.
+        let left: Vec<_> = fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left, ["Thing.fmu"]);
+    }
+
+    #[test]
+    fn failure_leaves_previous_fmu_and_no_temp_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        fs::create_dir_all(&out).unwrap();
+        fs::write(out.join("Thing.fmu"), b"previous good FMU").unwrap();
+        // Missing library.
+        let err = write_fmu(&out, &contents(dir.path().join("missing.so"))).unwrap_err();
+        assert!(err.contains("missing.so"), "{err}");
+        // Bad resource path: fails after the temp file was created.
+        let lib = dir.path().join("lib.so");
+        fs::write(&lib, b"x").unwrap();
+        let mut c = contents(lib);
+        c.resources.push(("../escape".into(), vec![]));
+        assert!(
+            write_fmu(&out, &c)
+                .unwrap_err()
+                .contains("bad resource path")
+        );
+        let left: Vec<_> = fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left, ["Thing.fmu"]);
+        assert_eq!(
+            fs::read(out.join("Thing.fmu")).unwrap(),
+            b"previous good FMU"
+        );
+    }
+}

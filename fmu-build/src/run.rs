@@ -1,0 +1,262 @@
+//! The command-line driver: design, (build), write XML, package.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, ValueEnum};
+use fmi_layer::ModelDescription;
+
+use crate::cargo::{self, Workspace};
+use crate::controller::{self, DesignError};
+use crate::package::{self, FmuContents};
+use crate::{doc, plant, xml};
+
+/// The default controller configuration, relative to the workspace root.
+pub const DEFAULT_CONFIG: &str = "configs/quanser-2dsfj.toml";
+
+/// The default output directory, relative to the workspace root.
+pub const DEFAULT_OUT: &str = "target/fmu";
+
+/// Builds the udesmc FMUs: UdeSmcController.fmu (the controller, from a configuration
+/// file) and FlexibleJoint.fmu (the plant).
+///
+/// A model whose design or packaging fails gets no new FMU (a previous one in the output
+/// directory is left as it was, never deleted); the exit status is then 1.
+#[derive(Debug, Parser)]
+#[command(name = "fmu-build", version)]
+pub struct Cli {
+    /// The controller configuration [default: <workspace>/configs/quanser-2dsfj.toml].
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Where to write the .fmu files [default: <workspace>/target/fmu].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Build only one of the two FMUs.
+    #[arg(long, value_enum)]
+    pub only: Option<Only>,
+    /// Do not run `cargo build --release`; package the libraries already built.
+    #[arg(long)]
+    pub skip_cargo_build: bool,
+    /// Write only `<modelIdentifier>.xml` files into DIR (no build, no FMU); used to
+    /// refresh the checked-in copies: `--write-model-descriptions modelDescription`.
+    #[arg(long, value_name = "DIR")]
+    pub write_model_descriptions: Option<PathBuf>,
+}
+
+/// Which FMU `--only` selects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Only {
+    /// UdeSmcController.fmu.
+    Controller,
+    /// FlexibleJoint.fmu.
+    Plant,
+}
+
+/// One model, designed and ready to package.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The variable table.
+    pub description: ModelDescription,
+    /// `modelDescription.xml`.
+    pub xml: String,
+    /// Cargo package whose cdylib is the binary.
+    pub crate_name: &'static str,
+    /// Files under `resources/`.
+    pub resources: Vec<(String, Vec<u8>)>,
+    /// `documentation/index.html`.
+    pub documentation_html: String,
+}
+
+const CONTROLLER_SUMMARY: &str = "The udesmc observer-based sliding-mode controller \
+(uncertainty and disturbance estimator, UDE) as an FMI 2.0 Co-Simulation FMU. It was \
+designed by fmu-build from the configuration shown below, which it also ships as \
+resources/config.toml and reads when it is instantiated.";
+
+const PLANT_SUMMARY: &str = "The flexible-joint plant (a motor and a link coupled by a \
+torsional spring, two-mass model) as an FMI 2.0 Co-Simulation FMU, to be driven by the \
+UdeSmcController FMU or any other master.";
+
+fn check_identifier(md: &ModelDescription, expected: &str) -> Result<(), String> {
+    if md.model_identifier == expected {
+        Ok(())
+    } else {
+        Err(format!(
+            "modelIdentifier is {:?}, expected {expected:?}",
+            md.model_identifier
+        ))
+    }
+}
+
+/// Designs the controller from `config_path`, printing the design report to stdout.
+pub fn prepare_controller(config_path: &Path, shown_name: &str) -> Result<Prepared, String> {
+    let text = fs::read_to_string(config_path)
+        .map_err(|e| format!("cannot read {}: {e}", config_path.display()))?;
+    let designed = controller::design(&text).map_err(|e| match e {
+        DesignError::Unavailable(m) => m,
+        e => format!("{shown_name}: {e}"),
+    })?;
+    println!(
+        "== {} design report ({shown_name}) ==\n{}",
+        controller::MODEL_IDENTIFIER,
+        designed.report.trim_end()
+    );
+    let md = designed.description;
+    check_identifier(&md, controller::MODEL_IDENTIFIER)?;
+    let xml = xml::model_description_xml(&md)?;
+    let documentation_html = doc::index_html(
+        &md,
+        CONTROLLER_SUMMARY,
+        Some(&designed.report),
+        Some((shown_name, &text)),
+    );
+    Ok(Prepared {
+        description: md,
+        xml,
+        crate_name: controller::CRATE,
+        resources: vec![("config.toml".into(), text.into_bytes())],
+        documentation_html,
+    })
+}
+
+/// Builds the plant's description and documentation.
+pub fn prepare_plant() -> Result<Prepared, String> {
+    let md = plant::description()?;
+    check_identifier(&md, plant::MODEL_IDENTIFIER)?;
+    let xml = xml::model_description_xml(&md)?;
+    let documentation_html = doc::index_html(&md, PLANT_SUMMARY, None, None);
+    Ok(Prepared {
+        description: md,
+        xml,
+        crate_name: plant::CRATE,
+        resources: vec![],
+        documentation_html,
+    })
+}
+
+/// Writes `text` to `path` through a temporary file and a rename.
+pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.partial-{}",
+        path.file_name().unwrap_or_default().to_string_lossy(),
+        std::process::id()
+    ));
+    let result = fs::write(&tmp, text).and_then(|()| fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn display_relative(path: &Path, base: &Path) -> String {
+    path.strip_prefix(base)
+        .unwrap_or(path)
+        .display()
+        .to_string()
+}
+
+/// Runs the whole command; errors are printed to stderr.
+pub fn run(cli: &Cli) -> ExitCode {
+    let ws = match cargo::locate(&cargo::default_manifest()) {
+        Ok(ws) => ws,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut failed = false;
+    let mut ready: Vec<Prepared> = Vec::new();
+
+    if cli.only != Some(Only::Plant) {
+        let config = cli
+            .config
+            .clone()
+            .unwrap_or_else(|| ws.root.join(DEFAULT_CONFIG));
+        let shown = display_relative(&config, &ws.root);
+        match prepare_controller(&config, &shown) {
+            Ok(p) => ready.push(p),
+            Err(e) => {
+                eprintln!(
+                    "error: {}: {e}\nerror: no {}.fmu written",
+                    controller::MODEL_IDENTIFIER,
+                    controller::MODEL_IDENTIFIER
+                );
+                failed = true;
+            }
+        }
+    }
+    if cli.only != Some(Only::Controller) {
+        match prepare_plant() {
+            Ok(p) => ready.push(p),
+            Err(e) => {
+                eprintln!(
+                    "error: {}: {e}\nerror: no {}.fmu written",
+                    plant::MODEL_IDENTIFIER,
+                    plant::MODEL_IDENTIFIER
+                );
+                failed = true;
+            }
+        }
+    }
+
+    if let Some(dir) = &cli.write_model_descriptions {
+        for p in &ready {
+            let path = dir.join(format!("{}.xml", p.description.model_identifier));
+            match write_atomically(&path, &p.xml) {
+                Ok(()) => println!("wrote {}", path.display()),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    failed = true;
+                }
+            }
+        }
+        return exit(failed);
+    }
+
+    if !ready.is_empty()
+        && !cli.skip_cargo_build
+        && let Err(e) =
+            cargo::build_release(&ws, &ready.iter().map(|p| p.crate_name).collect::<Vec<_>>())
+    {
+        eprintln!("error: {e}\nerror: no FMU written");
+        return ExitCode::FAILURE;
+    }
+
+    let out = cli.out.clone().unwrap_or_else(|| ws.root.join(DEFAULT_OUT));
+    for p in ready {
+        if let Err(e) = package_one(&ws, &out, p) {
+            eprintln!("error: {e}");
+            failed = true;
+        }
+    }
+    exit(failed)
+}
+
+fn package_one(ws: &Workspace, out: &Path, p: Prepared) -> Result<(), String> {
+    let id = p.description.model_identifier.clone();
+    let library = cargo::release_library(ws, p.crate_name)
+        .map_err(|e| format!("{id}: {e}; no {id}.fmu written"))?;
+    let path = package::write_fmu(
+        out,
+        &FmuContents {
+            model_identifier: id.clone(),
+            model_description_xml: p.xml,
+            library,
+            resources: p.resources,
+            documentation_html: p.documentation_html,
+        },
+    )
+    .map_err(|e| format!("{id}: {e}; no {id}.fmu written"))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+fn exit(failed: bool) -> ExitCode {
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
