@@ -1,10 +1,32 @@
 //! The generic FMI 2.0 co-simulation layer shared by every udesmc FMU.
 //!
+//! A model core implements [`Model`]; a `cdylib` crate then exports the whole
+//! FMI 2.0 co-simulation C API for it with one line:
+//!
+//! ```ignore
+//! fmi_layer::export_fmi2!(my_crate::MyModel);
+//! ```
+//!
 //! - [`description`]: the variable table (one source of truth for the binary and `modelDescription.xml`);
-//! - [`model`]: the trait a model core implements.
+//! - [`model`]: the trait a model core implements;
+//! - [`state`]: the FMI state machine and allowed-state masks;
+//! - [`abi`]: the C types and shims (all `unsafe` code lives there) and [`export_fmi2!`];
+//! - [`envelope`]: the serialized FMU-state format;
+//! - [`bytes`]: helpers for [`Model::serialize`] / [`Model::deserialize`];
+//! - [`logger`]: log category names;
+//! - [`uri`]: `fmuResourceLocation` parsing.
 
+pub mod abi;
+pub mod bytes;
 pub mod description;
+pub mod envelope;
+mod instance;
+pub mod logger;
 pub mod model;
+pub mod state;
+pub mod uri;
 
 pub use description::*;
+pub use logger::{STANDARD_LOG_CATEGORIES, with_standard_log_categories};
 pub use model::{Log, Model};
+pub use state::{FmiState, Func, Status};

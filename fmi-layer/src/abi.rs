@@ -1,0 +1,1368 @@
+//! The C ABI of FMI 2.0 co-simulation: the C types, the generic shim bodies,
+//! and the [`export_fmi2!`](crate::export_fmi2) macro that exports them.
+//!
+//! **All `unsafe` code of the project's FMUs lives in this file.** Every shim:
+//!
+//! 1. refuses a NULL (or foreign, see below) `fmi2Component` with `fmi2Error`
+//!    without touching memory;
+//! 2. runs its whole body inside [`std::panic::catch_unwind`]: a panic never
+//!    crosses the C ABI; it is logged (`fmi2Fatal`, category `logStatusFatal`),
+//!    the instance goes to state `Fatal`, and the call returns `fmi2Fatal`;
+//! 3. checks the allowed-state mask of the function ([`crate::state::Func::mask`]);
+//! 4. turns raw pointers into slices / options (`nvr > 0` with a NULL array is
+//!    reported as `fmi2Error`; `nvr == 0` never dereferences anything);
+//! 5. calls the safe generic code (`Instance<M>`).
+//!
+//! # What cannot be checked
+//! - A dangling or random `fmi2Component` or `fmi2FMUstate`: instances and FMU
+//!   states carry a magic word (derived from the model identifier) that is
+//!   checked before use, which catches NULL, pointers of another model and
+//!   simple mix-ups, but reading through a wild pointer is undefined behaviour
+//!   in itself. In particular a double `fmi2FreeInstance` / `fmi2FreeFMUstate`
+//!   cannot be detected in general (the magic word is cleared on free, which
+//!   catches it only while the freed memory has not been reused).
+//! - An FMU state created by *another instance* of the same model is refused
+//!   (each state records the id of the instance that created it).
+//! - Arrays shorter than `nvr`, strings without a terminating NUL: the host's contract.
+//! - Calls on one instance from several threads at once (forbidden by the standard).
+
+use std::ffi::{CStr, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use crate::instance::{Instance, InstantiateArgs, Snapshot};
+use crate::model::Model;
+use crate::state::{Func, Status};
+
+/// `fmi2Component`: the opaque instance pointer.
+pub type Component = *mut c_void;
+/// `fmi2ComponentEnvironment`: the host's opaque pointer passed back to callbacks.
+pub type ComponentEnvironment = *mut c_void;
+/// `fmi2FMUstate`: the opaque FMU-state pointer.
+pub type FmuState = *mut c_void;
+/// `fmi2Real`.
+pub type Real = f64;
+/// `fmi2Integer`.
+pub type Integer = c_int;
+/// `fmi2Boolean` (`fmi2True` = 1, `fmi2False` = 0).
+pub type Boolean = c_int;
+/// `fmi2String`.
+pub type FmiString = *const c_char;
+/// `fmi2Byte`.
+pub type Byte = c_char;
+/// `fmi2ValueReference`.
+pub type ValueReference = c_uint;
+/// `fmi2Status` as returned over the ABI (see [`Status`]).
+pub type StatusCode = c_int;
+/// `fmi2Type`: `fmi2ModelExchange` = 0, `fmi2CoSimulation` = 1.
+pub type FmuType = c_int;
+/// `fmi2StatusKind`: `fmi2DoStepStatus` = 0, `fmi2PendingStatus` = 1,
+/// `fmi2LastSuccessfulTime` = 2, `fmi2Terminated` = 3.
+pub type StatusKind = c_int;
+
+/// `fmi2CoSimulation`.
+pub const FMI2_CO_SIMULATION: FmuType = 1;
+/// `fmi2ModelExchange`.
+pub const FMI2_MODEL_EXCHANGE: FmuType = 0;
+
+/// `fmi2CallbackLogger`: `(env, instanceName, status, category, message, ...)`,
+/// `message` being a printf format. The layer always passes `"%s"` as the
+/// format and the message as the single variadic argument.
+pub type CallbackLogger =
+    unsafe extern "C" fn(ComponentEnvironment, FmiString, StatusCode, FmiString, FmiString, ...);
+/// `fmi2CallbackAllocateMemory`: `(nobj, size) -> void*` (checked for presence, never used:
+/// the layer allocates with Rust's global allocator).
+pub type CallbackAllocateMemory = unsafe extern "C" fn(usize, usize) -> *mut c_void;
+/// `fmi2CallbackFreeMemory` (checked for presence, never used).
+pub type CallbackFreeMemory = unsafe extern "C" fn(*mut c_void);
+/// `fmi2StepFinished` (unused: the slave is synchronous).
+pub type StepFinished = unsafe extern "C" fn(ComponentEnvironment, StatusCode);
+
+/// `fmi2CallbackFunctions`. NULL function pointers are represented by `None`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct CallbackFunctions {
+    /// May be NULL (then nothing is logged).
+    pub logger: Option<CallbackLogger>,
+    /// Required by the standard.
+    pub allocate_memory: Option<CallbackAllocateMemory>,
+    /// Required by the standard.
+    pub free_memory: Option<CallbackFreeMemory>,
+    /// May be NULL.
+    pub step_finished: Option<StepFinished>,
+    /// Passed back as first argument of `logger`.
+    pub component_environment: ComponentEnvironment,
+}
+
+/// The host's logger callback and environment; the only place it is called.
+#[derive(Clone, Copy)]
+pub(crate) struct RawLogger {
+    callback: Option<CallbackLogger>,
+    env: ComponentEnvironment,
+}
+
+impl RawLogger {
+    /// Whether the host gave a logger.
+    pub(crate) fn present(&self) -> bool {
+        self.callback.is_some()
+    }
+
+    /// Call the host's logger with `"%s"` as format and `message` as argument.
+    pub(crate) fn emit(&self, name: &CStr, status: Status, category: &CStr, message: &CStr) {
+        if let Some(cb) = self.callback {
+            // SAFETY: `cb` is the host's fmi2CallbackLogger, called with the
+            // environment it gave us and valid NUL-terminated strings; the
+            // format "%s" consumes exactly the one `char*` vararg passed.
+            unsafe {
+                cb(
+                    self.env,
+                    name.as_ptr(),
+                    status as StatusCode,
+                    category.as_ptr(),
+                    c"%s".as_ptr(),
+                    message.as_ptr(),
+                )
+            }
+        }
+    }
+}
+
+/// A magic word per model type: FNV-1a of the model identifier and a salt.
+const fn magic(id: &str, salt: u64) -> u64 {
+    let b = id.as_bytes();
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ salt;
+    let mut i = 0;
+    while i < b.len() {
+        h = (h ^ b[i] as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        i += 1;
+    }
+    h | 1 // never 0, the "freed" value
+}
+
+/// What an `fmi2Component` points to.
+#[repr(C)]
+struct Handle<M: Model> {
+    magic: u64,
+    inst: Instance<M>,
+}
+
+impl<M: Model> Handle<M> {
+    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x1157_a9ce);
+}
+
+/// What an `fmi2FMUstate` points to.
+#[repr(C)]
+struct StateHandle<M: Model> {
+    magic: u64,
+    owner: u64,
+    snap: Snapshot<M>,
+}
+
+impl<M: Model> StateHandle<M> {
+    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x5747_e000);
+}
+
+/// The instance behind `c`, or `None` for NULL / wrong magic.
+///
+/// # Safety
+/// `c` is NULL or a pointer returned by `instantiate::<M>` and not yet freed
+/// (anything else is detected only on a best-effort basis, see the module docs).
+unsafe fn handle<'a, M: Model>(c: Component) -> Option<&'a mut Handle<M>> {
+    if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Handle<M>>()) {
+        return None;
+    }
+    let h = c.cast::<Handle<M>>();
+    // SAFETY: per the contract `c` points to a live Handle<M>; its first field
+    // is the magic word (repr(C)), read before anything else.
+    unsafe {
+        if std::ptr::addr_of!((*h).magic).read() != Handle::<M>::MAGIC {
+            return None;
+        }
+        Some(&mut *h)
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> &str {
+    if let Some(s) = p.downcast_ref::<&'static str>() {
+        s
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s
+    } else {
+        "non-string panic payload"
+    }
+}
+
+/// Run `body` on the instance behind `c` after the state check, catching panics.
+///
+/// # Safety
+/// As for [`handle`].
+#[inline]
+unsafe fn with_instance<M: Model>(
+    c: Component,
+    func: Func,
+    body: impl FnOnce(&mut Instance<M>) -> Status,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    let Some(h) = (unsafe { handle::<M>(c) }) else {
+        return Status::Error as StatusCode;
+    };
+    let inst: *mut Instance<M> = &mut h.inst;
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: `inst` is valid for the whole call; the reference ends with the closure.
+        let inst = unsafe { &mut *inst };
+        match inst.check(func) {
+            Ok(()) => body(inst),
+            Err(s) => s,
+        }
+    }));
+    match r {
+        Ok(s) => s as StatusCode,
+        Err(p) => {
+            let what = panic_text(&*p).to_string();
+            // Logging may itself fail in odd ways; never let that escape either.
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                // SAFETY: the closure's borrow ended with the unwind.
+                unsafe { (*inst).on_panic(func, &what) }
+            }));
+            Status::Fatal as StatusCode
+        }
+    }
+}
+
+/// `&[T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
+///
+/// # Safety
+/// If non-NULL, `p` points to `n` valid `T`s for `'a`.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the host's contract.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// `&mut [T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
+///
+/// # Safety
+/// If non-NULL, `p` points to `n` writable `T`s for `'a`, not aliased.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the host's contract.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+/// A C string, `None` if NULL.
+///
+/// # Safety
+/// If non-NULL, `p` is a NUL-terminated string valid for `'a`.
+unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a CStr> {
+    if p.is_null() {
+        None
+    } else {
+        // SAFETY: the host's contract.
+        Some(unsafe { CStr::from_ptr(p) })
+    }
+}
+
+/// An array of C strings; `None` if `n > 0` and the array is NULL.
+///
+/// # Safety
+/// As for [`slice`] and [`c_str`] for every element.
+unsafe fn c_strs<'a>(p: *const FmiString, n: usize) -> Option<Vec<Option<&'a CStr>>> {
+    // SAFETY: forwarded contract.
+    let s = unsafe { slice(p, n) }?;
+    // SAFETY: forwarded contract.
+    Some(s.iter().map(|&q| unsafe { c_str(q) }).collect())
+}
+
+// ------------------------------------------------------------------ shim bodies
+//
+// Each function below is the body of one exported fmi2 function; see the
+// FMI 2.0 standard for the meaning of the arguments. All are `unsafe` because
+// they trust the host's pointers as the standard requires.
+
+/// `fmi2GetTypesPlatform`: `"default"`.
+pub fn get_types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// `fmi2GetVersion`: `"2.0"`.
+pub fn get_version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2Instantiate`.
+///
+/// # Safety
+/// The pointers follow the FMI 2.0 contract (NULL or valid).
+pub unsafe fn instantiate<M: Model>(
+    instance_name: FmiString,
+    fmu_type: FmuType,
+    guid: FmiString,
+    resource_location: FmiString,
+    functions: *const CallbackFunctions,
+    _visible: Boolean,
+    logging_on: Boolean,
+) -> Component {
+    let r = catch_unwind(|| {
+        // SAFETY: the host's contract.
+        let functions = unsafe { functions.as_ref() }.copied();
+        let raw = RawLogger {
+            callback: functions.and_then(|f| f.logger),
+            env: functions.map_or(std::ptr::null_mut(), |f| f.component_environment),
+        };
+        // SAFETY: the host's contract.
+        let (name, guid, res) =
+            unsafe { (c_str(instance_name), c_str(guid), c_str(resource_location)) };
+        let args = InstantiateArgs {
+            instance_name: name.and_then(|s| s.to_str().ok()),
+            fmu_type,
+            guid: guid.and_then(|s| s.to_str().ok()),
+            resource_location: res.and_then(|s| s.to_str().ok()),
+            have_functions: functions.is_some(),
+            have_memory_callbacks: functions
+                .is_some_and(|f| f.allocate_memory.is_some() && f.free_memory.is_some()),
+            logging_on: logging_on != 0,
+        };
+        match Instance::<M>::instantiate(args, raw) {
+            Some(inst) => Box::into_raw(Box::new(Handle {
+                magic: Handle::<M>::MAGIC,
+                inst,
+            }))
+            .cast::<c_void>(),
+            None => std::ptr::null_mut(),
+        }
+    });
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+/// `fmi2FreeInstance`: NULL is a no-op; accepted in every state.
+///
+/// # Safety
+/// `c` is NULL or a live instance of `M` (a double free cannot be detected in general).
+pub unsafe fn free_instance<M: Model>(c: Component) {
+    // SAFETY: forwarded contract.
+    if let Some(h) = unsafe { handle::<M>(c) } {
+        h.magic = 0;
+        // SAFETY: `c` came from Box::into_raw in `instantiate`.
+        let b = unsafe { Box::from_raw(c.cast::<Handle<M>>()) };
+        let _ = catch_unwind(AssertUnwindSafe(move || drop(b)));
+    }
+}
+
+/// `fmi2SetDebugLogging`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: Component,
+    logging_on: Boolean,
+    n: usize,
+    categories: *const FmiString,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetDebugLogging, |i| {
+            let cats = c_strs(categories, n);
+            let strs: Option<Vec<Option<&str>>> = cats
+                .as_ref()
+                .map(|v| v.iter().map(|s| s.and_then(|s| s.to_str().ok())).collect());
+            i.set_debug_logging(logging_on != 0, n, strs.as_deref())
+        })
+    }
+}
+
+/// `fmi2SetupExperiment` (the tolerance is ignored).
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn setup_experiment<M: Model>(
+    c: Component,
+    _tolerance_defined: Boolean,
+    _tolerance: Real,
+    start_time: Real,
+    stop_time_defined: Boolean,
+    stop_time: Real,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetupExperiment, |i| {
+            i.setup_experiment(start_time, stop_time_defined != 0, stop_time)
+        })
+    }
+}
+
+/// `fmi2EnterInitializationMode`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::EnterInitializationMode, |i| {
+            i.enter_initialization_mode()
+        })
+    }
+}
+
+/// `fmi2ExitInitializationMode`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::ExitInitializationMode, |i| {
+            i.exit_initialization_mode()
+        })
+    }
+}
+
+/// `fmi2Terminate`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn terminate<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe { with_instance::<M>(c, Func::Terminate, |i| i.terminate()) }
+}
+
+/// `fmi2Reset`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn reset<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe { with_instance::<M>(c, Func::Reset, |i| i.reset()) }
+}
+
+/// `fmi2GetReal`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+#[inline]
+pub unsafe fn get_real<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *mut Real,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetReal, |i| {
+            i.get_real(slice(vr, n), slice_mut(value, n), n)
+        })
+    }
+}
+
+/// `fmi2GetInteger`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_integer<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *mut Integer,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetInteger, |i| {
+            i.get_integer(slice(vr, n), slice_mut(value, n), n)
+        })
+    }
+}
+
+/// `fmi2GetBoolean`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_boolean<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *mut Boolean,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetBoolean, |i| {
+            i.get_boolean(slice(vr, n), slice_mut(value, n), n)
+        })
+    }
+}
+
+/// `fmi2GetString`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_string<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *mut FmiString,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetString, |i| {
+            i.get_string(slice(vr, n), slice_mut(value, n), n)
+        })
+    }
+}
+
+/// `fmi2SetReal`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+#[inline]
+pub unsafe fn set_real<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *const Real,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetReal, |i| {
+            i.set_real(slice(vr, n), slice(value, n), n)
+        })
+    }
+}
+
+/// `fmi2SetInteger`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_integer<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *const Integer,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetInteger, |i| {
+            i.set_integer(slice(vr, n), slice(value, n), n)
+        })
+    }
+}
+
+/// `fmi2SetBoolean`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_boolean<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *const Boolean,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetBoolean, |i| {
+            i.set_boolean(slice(vr, n), slice(value, n), n)
+        })
+    }
+}
+
+/// `fmi2SetString`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_string<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    n: usize,
+    value: *const FmiString,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetString, |i| {
+            let vals = c_strs(value, n);
+            i.set_string(slice(vr, n), vals.as_deref(), n)
+        })
+    }
+}
+
+/// The FMU state behind `s`, checked for NULL, magic and owner.
+///
+/// # Safety
+/// `s` is NULL or an `fmi2FMUstate` of model `M` not yet freed.
+unsafe fn state_handle<'a, M: Model>(
+    inst: &Instance<M>,
+    func: Func,
+    s: FmuState,
+) -> Result<&'a mut StateHandle<M>, Status> {
+    if s.is_null() {
+        return Err(inst.fail(func, "FMUstate is NULL"));
+    }
+    if !(s as usize).is_multiple_of(std::mem::align_of::<StateHandle<M>>()) {
+        return Err(inst.fail(func, "FMUstate is not an FMU state of this model"));
+    }
+    let p = s.cast::<StateHandle<M>>();
+    // SAFETY: per the contract `p` is a live StateHandle<M>; magic first (repr(C)).
+    unsafe {
+        if std::ptr::addr_of!((*p).magic).read() != StateHandle::<M>::MAGIC {
+            return Err(inst.fail(
+                func,
+                "FMUstate is not an FMU state of this model (or was freed)",
+            ));
+        }
+        let h = &mut *p;
+        if h.owner != inst.id {
+            return Err(inst.fail(func, "FMUstate was created by another instance"));
+        }
+        Ok(h)
+    }
+}
+
+fn new_state<M: Model>(inst: &Instance<M>, snap: Snapshot<M>) -> FmuState {
+    Box::into_raw(Box::new(StateHandle {
+        magic: StateHandle::<M>::MAGIC,
+        owner: inst.id,
+        snap,
+    }))
+    .cast::<c_void>()
+}
+
+/// `fmi2GetFMUstate`: a new state if `*state` is NULL, else `*state` is overwritten.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuState) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetFMUstate, |i| {
+            let f = Func::GetFMUstate;
+            let Some(out) = state.as_mut() else {
+                return i.fail(f, "the FMUstate* argument is NULL");
+            };
+            if out.is_null() {
+                *out = new_state(i, i.snapshot());
+            } else {
+                match state_handle::<M>(i, f, *out) {
+                    Ok(h) => h.snap = i.snapshot(),
+                    Err(s) => return s,
+                }
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2SetFMUstate`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuState) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetFMUstate, |i| {
+            match state_handle::<M>(i, Func::SetFMUstate, state) {
+                Ok(h) => {
+                    let snap = h.snap.clone();
+                    i.restore(&snap);
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// `fmi2FreeFMUstate`: `*state` NULL is a no-op; sets `*state` to NULL.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuState) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::FreeFMUstate, |i| {
+            let f = Func::FreeFMUstate;
+            let Some(slot) = state.as_mut() else {
+                return i.fail(f, "the FMUstate* argument is NULL");
+            };
+            if slot.is_null() {
+                return Status::Ok;
+            }
+            match state_handle::<M>(i, f, *slot) {
+                Ok(h) => {
+                    h.magic = 0;
+                    drop(Box::from_raw((*slot).cast::<StateHandle<M>>()));
+                    *slot = std::ptr::null_mut();
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// `fmi2SerializedFMUstateSize`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: Component,
+    state: FmuState,
+    size: *mut usize,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SerializedFMUstateSize, |i| {
+            let f = Func::SerializedFMUstateSize;
+            let Some(size) = size.as_mut() else {
+                return i.fail(f, "size is NULL");
+            };
+            match state_handle::<M>(i, f, state) {
+                Ok(h) => {
+                    *size = i.serialize(&h.snap).len();
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// `fmi2SerializeFMUstate`: `size` must be what `fmi2SerializedFMUstateSize` returned.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: Component,
+    state: FmuState,
+    bytes: *mut Byte,
+    size: usize,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SerializeFMUstate, |i| {
+            let f = Func::SerializeFMUstate;
+            let h = match state_handle::<M>(i, f, state) {
+                Ok(h) => h,
+                Err(s) => return s,
+            };
+            let blob = i.serialize(&h.snap);
+            if size != blob.len() {
+                return i.fail(
+                    f,
+                    &format!(
+                        "size = {size}, but the serialized state has {} bytes (see fmi2SerializedFMUstateSize)",
+                        blob.len()
+                    ),
+                );
+            }
+            let Some(out) = slice_mut(bytes.cast::<u8>(), size) else {
+                return i.fail(f, "serializedState[] is NULL");
+            };
+            out.copy_from_slice(&blob);
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2DeSerializeFMUstate`: on any error nothing is allocated and `*state` is unchanged.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: Component,
+    bytes: *const Byte,
+    size: usize,
+    state: *mut FmuState,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::DeSerializeFMUstate, |i| {
+            let f = Func::DeSerializeFMUstate;
+            let Some(out) = state.as_mut() else {
+                return i.fail(f, "the FMUstate* argument is NULL");
+            };
+            let Some(blob) = slice(bytes.cast::<u8>(), size) else {
+                return i.fail(f, "serializedState[] is NULL");
+            };
+            // Check the target before building anything.
+            let target = if out.is_null() {
+                None
+            } else {
+                match state_handle::<M>(i, f, *out) {
+                    Ok(h) => Some(h),
+                    Err(s) => return s,
+                }
+            };
+            let snap = match i.deserialize(blob) {
+                Ok(s) => s,
+                Err(e) => return i.fail(f, &e),
+            };
+            match target {
+                Some(h) => h.snap = snap,
+                None => *out = new_state(i, snap),
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2GetDirectionalDerivative`: not provided.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_directional_derivative<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetDirectionalDerivative, |i| {
+            i.fail(
+                Func::GetDirectionalDerivative,
+                "not provided by this FMU (providesDirectionalDerivative = false)",
+            )
+        })
+    }
+}
+
+/// `fmi2SetRealInputDerivatives`: not provided.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn set_real_input_derivatives<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::SetRealInputDerivatives, |i| {
+            i.fail(
+                Func::SetRealInputDerivatives,
+                "not provided by this FMU (canInterpolateInputs = false)",
+            )
+        })
+    }
+}
+
+/// `fmi2GetRealOutputDerivatives`: not provided.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_real_output_derivatives<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetRealOutputDerivatives, |i| {
+            i.fail(
+                Func::GetRealOutputDerivatives,
+                "not provided by this FMU (maxOutputDerivativeOrder = 0)",
+            )
+        })
+    }
+}
+
+/// `fmi2DoStep` (`noSetFMUStatePriorToCurrentPoint` is ignored).
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+#[inline]
+pub unsafe fn do_step<M: Model>(
+    c: Component,
+    current_communication_point: Real,
+    communication_step_size: Real,
+    _no_set_fmu_state_prior_to_current_point: Boolean,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::DoStep, |i| {
+            i.do_step(current_communication_point, communication_step_size)
+        })
+    }
+}
+
+/// `fmi2CancelStep`: always `fmi2Error` (the slave is synchronous).
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn cancel_step<M: Model>(c: Component) -> StatusCode {
+    // SAFETY: forwarded contract (the mask of CancelStep is empty: always refused, logged).
+    unsafe { with_instance::<M>(c, Func::CancelStep, |_| Status::Error) }
+}
+
+/// `fmi2GetStatus`: `fmi2Discard` (nothing is pending).
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_status<M: Model>(
+    c: Component,
+    kind: StatusKind,
+    value: *mut StatusCode,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetStatus, |i| {
+            if value.is_null() {
+                return i.fail(Func::GetStatus, "value is NULL");
+            }
+            i.get_status(kind)
+        })
+    }
+}
+
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` → the model time; others `fmi2Discard`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_real_status<M: Model>(
+    c: Component,
+    kind: StatusKind,
+    value: *mut Real,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetRealStatus, |i| match value.as_mut() {
+            Some(v) => i.get_real_status(kind, v),
+            None => i.fail(Func::GetRealStatus, "value is NULL"),
+        })
+    }
+}
+
+/// `fmi2GetIntegerStatus`: `fmi2Discard`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_integer_status<M: Model>(
+    c: Component,
+    kind: StatusKind,
+    value: *mut Integer,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetIntegerStatus, |i| {
+            if value.is_null() {
+                return i.fail(Func::GetIntegerStatus, "value is NULL");
+            }
+            i.get_integer_status(kind)
+        })
+    }
+}
+
+/// `fmi2GetBooleanStatus`: `fmi2Terminated` → false; others `fmi2Discard`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: Component,
+    kind: StatusKind,
+    value: *mut Boolean,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetBooleanStatus, |i| match value.as_mut() {
+            Some(v) => i.get_boolean_status(kind, v),
+            None => i.fail(Func::GetBooleanStatus, "value is NULL"),
+        })
+    }
+}
+
+/// `fmi2GetStringStatus`: `fmi2Discard`.
+///
+/// # Safety
+/// FMI 2.0 pointer contract.
+pub unsafe fn get_string_status<M: Model>(
+    c: Component,
+    kind: StatusKind,
+    value: *mut FmiString,
+) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<M>(c, Func::GetStringStatus, |i| {
+            if value.is_null() {
+                return i.fail(Func::GetStringStatus, "value is NULL");
+            }
+            i.get_string_status(kind)
+        })
+    }
+}
+
+/// Export every function of the FMI 2.0 co-simulation API for one model type.
+///
+/// Invoke it once, at the top level of a `cdylib` crate:
+///
+/// ```ignore
+/// fmi_layer::export_fmi2!(my_crate::MyModel);
+/// ```
+///
+/// It defines `#[no_mangle] pub unsafe extern "C" fn fmi2Instantiate(...)` and
+/// the 35 other functions as one-line shims forwarding to [`crate::abi`].
+/// The crate must be built with `panic = "unwind"` (the default) for the
+/// panic guard to work. Only one invocation per linked binary (the symbol
+/// names are fixed by the standard).
+#[macro_export]
+macro_rules! export_fmi2 {
+    ($model:ty) => {
+        $crate::__export_fmi2_impl!($model);
+    };
+}
+
+/// Implementation detail of [`export_fmi2!`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __export_fmi2_impl {
+    ($m:ty) => {
+        /// FMI 2.0 `fmi2GetTypesPlatform`.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub extern "C" fn fmi2GetTypesPlatform() -> *const ::std::ffi::c_char {
+            $crate::abi::get_types_platform()
+        }
+
+        /// FMI 2.0 `fmi2GetVersion`.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub extern "C" fn fmi2GetVersion() -> *const ::std::ffi::c_char {
+            $crate::abi::get_version()
+        }
+
+        /// FMI 2.0 `fmi2SetDebugLogging`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SetDebugLogging(
+            c: $crate::abi::Component,
+            logging_on: $crate::abi::Boolean,
+            n_categories: usize,
+            categories: *const $crate::abi::FmiString,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::set_debug_logging::<$m>(c, logging_on, n_categories, categories) }
+        }
+
+        /// FMI 2.0 `fmi2Instantiate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2Instantiate(
+            instance_name: $crate::abi::FmiString,
+            fmu_type: $crate::abi::FmuType,
+            fmu_guid: $crate::abi::FmiString,
+            fmu_resource_location: $crate::abi::FmiString,
+            functions: *const $crate::abi::CallbackFunctions,
+            visible: $crate::abi::Boolean,
+            logging_on: $crate::abi::Boolean,
+        ) -> $crate::abi::Component {
+            unsafe {
+                $crate::abi::instantiate::<$m>(
+                    instance_name,
+                    fmu_type,
+                    fmu_guid,
+                    fmu_resource_location,
+                    functions,
+                    visible,
+                    logging_on,
+                )
+            }
+        }
+
+        /// FMI 2.0 `fmi2FreeInstance`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::abi::Component) {
+            unsafe { $crate::abi::free_instance::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2SetupExperiment`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SetupExperiment(
+            c: $crate::abi::Component,
+            tolerance_defined: $crate::abi::Boolean,
+            tolerance: $crate::abi::Real,
+            start_time: $crate::abi::Real,
+            stop_time_defined: $crate::abi::Boolean,
+            stop_time: $crate::abi::Real,
+        ) -> $crate::abi::StatusCode {
+            unsafe {
+                $crate::abi::setup_experiment::<$m>(
+                    c,
+                    tolerance_defined,
+                    tolerance,
+                    start_time,
+                    stop_time_defined,
+                    stop_time,
+                )
+            }
+        }
+
+        /// FMI 2.0 `fmi2EnterInitializationMode`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2EnterInitializationMode(
+            c: $crate::abi::Component,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::enter_initialization_mode::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2ExitInitializationMode`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2ExitInitializationMode(
+            c: $crate::abi::Component,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::exit_initialization_mode::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2Terminate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2Terminate(c: $crate::abi::Component) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::terminate::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2Reset`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2Reset(c: $crate::abi::Component) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::reset::<$m>(c) }
+        }
+
+        $crate::__export_fmi2_impl!(@getset $m,
+            fmi2GetReal get_real *mut $crate::abi::Real,
+            fmi2GetInteger get_integer *mut $crate::abi::Integer,
+            fmi2GetBoolean get_boolean *mut $crate::abi::Boolean,
+            fmi2GetString get_string *mut $crate::abi::FmiString,
+            fmi2SetReal set_real *const $crate::abi::Real,
+            fmi2SetInteger set_integer *const $crate::abi::Integer,
+            fmi2SetBoolean set_boolean *const $crate::abi::Boolean,
+            fmi2SetString set_string *const $crate::abi::FmiString
+        );
+
+        /// FMI 2.0 `fmi2GetFMUstate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2GetFMUstate(
+            c: $crate::abi::Component,
+            state: *mut $crate::abi::FmuState,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::get_fmu_state::<$m>(c, state) }
+        }
+
+        /// FMI 2.0 `fmi2SetFMUstate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SetFMUstate(
+            c: $crate::abi::Component,
+            state: $crate::abi::FmuState,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::set_fmu_state::<$m>(c, state) }
+        }
+
+        /// FMI 2.0 `fmi2FreeFMUstate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2FreeFMUstate(
+            c: $crate::abi::Component,
+            state: *mut $crate::abi::FmuState,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::free_fmu_state::<$m>(c, state) }
+        }
+
+        /// FMI 2.0 `fmi2SerializedFMUstateSize`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+            c: $crate::abi::Component,
+            state: $crate::abi::FmuState,
+            size: *mut usize,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::serialized_fmu_state_size::<$m>(c, state, size) }
+        }
+
+        /// FMI 2.0 `fmi2SerializeFMUstate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SerializeFMUstate(
+            c: $crate::abi::Component,
+            state: $crate::abi::FmuState,
+            bytes: *mut $crate::abi::Byte,
+            size: usize,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::serialize_fmu_state::<$m>(c, state, bytes, size) }
+        }
+
+        /// FMI 2.0 `fmi2DeSerializeFMUstate`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+            c: $crate::abi::Component,
+            bytes: *const $crate::abi::Byte,
+            size: usize,
+            state: *mut $crate::abi::FmuState,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::deserialize_fmu_state::<$m>(c, bytes, size, state) }
+        }
+
+        /// FMI 2.0 `fmi2GetDirectionalDerivative` (not provided: fmi2Error).
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+            c: $crate::abi::Component,
+            _unknown: *const $crate::abi::ValueReference,
+            _n_unknown: usize,
+            _known: *const $crate::abi::ValueReference,
+            _n_known: usize,
+            _dv_known: *const $crate::abi::Real,
+            _dv_unknown: *mut $crate::abi::Real,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::get_directional_derivative::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2SetRealInputDerivatives` (not provided: fmi2Error).
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+            c: $crate::abi::Component,
+            _vr: *const $crate::abi::ValueReference,
+            _nvr: usize,
+            _order: *const $crate::abi::Integer,
+            _value: *const $crate::abi::Real,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::set_real_input_derivatives::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2GetRealOutputDerivatives` (not provided: fmi2Error).
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+            c: $crate::abi::Component,
+            _vr: *const $crate::abi::ValueReference,
+            _nvr: usize,
+            _order: *const $crate::abi::Integer,
+            _value: *mut $crate::abi::Real,
+        ) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::get_real_output_derivatives::<$m>(c) }
+        }
+
+        /// FMI 2.0 `fmi2DoStep`.
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2DoStep(
+            c: $crate::abi::Component,
+            current_communication_point: $crate::abi::Real,
+            communication_step_size: $crate::abi::Real,
+            no_set_fmu_state_prior_to_current_point: $crate::abi::Boolean,
+        ) -> $crate::abi::StatusCode {
+            unsafe {
+                $crate::abi::do_step::<$m>(
+                    c,
+                    current_communication_point,
+                    communication_step_size,
+                    no_set_fmu_state_prior_to_current_point,
+                )
+            }
+        }
+
+        /// FMI 2.0 `fmi2CancelStep` (synchronous slave: fmi2Error).
+        ///
+        /// # Safety
+        /// Pointers as the FMI 2.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(non_snake_case)]
+        pub unsafe extern "C" fn fmi2CancelStep(c: $crate::abi::Component) -> $crate::abi::StatusCode {
+            unsafe { $crate::abi::cancel_step::<$m>(c) }
+        }
+
+        $crate::__export_fmi2_impl!(@status $m,
+            fmi2GetStatus get_status $crate::abi::StatusCode,
+            fmi2GetRealStatus get_real_status $crate::abi::Real,
+            fmi2GetIntegerStatus get_integer_status $crate::abi::Integer,
+            fmi2GetBooleanStatus get_boolean_status $crate::abi::Boolean,
+            fmi2GetStringStatus get_string_status $crate::abi::FmiString
+        );
+    };
+
+    (@getset $m:ty, $($name:ident $body:ident $arr:ty),*) => {
+        $(
+            #[doc = concat!("FMI 2.0 `", stringify!($name), "`.")]
+            ///
+            /// # Safety
+            /// Pointers as the FMI 2.0 standard requires.
+            #[unsafe(no_mangle)]
+            #[allow(non_snake_case)]
+            pub unsafe extern "C" fn $name(
+                c: $crate::abi::Component,
+                vr: *const $crate::abi::ValueReference,
+                nvr: usize,
+                value: $arr,
+            ) -> $crate::abi::StatusCode {
+                unsafe { $crate::abi::$body::<$m>(c, vr, nvr, value) }
+            }
+        )*
+    };
+
+    (@status $m:ty, $($name:ident $body:ident $out:ty),*) => {
+        $(
+            #[doc = concat!("FMI 2.0 `", stringify!($name), "`.")]
+            ///
+            /// # Safety
+            /// Pointers as the FMI 2.0 standard requires.
+            #[unsafe(no_mangle)]
+            #[allow(non_snake_case)]
+            pub unsafe extern "C" fn $name(
+                c: $crate::abi::Component,
+                kind: $crate::abi::StatusKind,
+                value: *mut $out,
+            ) -> $crate::abi::StatusCode {
+                unsafe { $crate::abi::$body::<$m>(c, kind, value) }
+            }
+        )*
+    };
+}

@@ -1,0 +1,210 @@
+//! The serialized FMU-state envelope (`fmi2SerializeFMUstate`).
+//!
+//! Layout, all integers little-endian:
+//!
+//! | offset | size | field |
+//! |---|---|---|
+//! | 0 | 8 | magic `b"UDFMI2ST"` |
+//! | 8 | 4 | format version `u32` (= [`FORMAT_VERSION`]) |
+//! | 12 | 4 | GUID length `g` in bytes (`u32`) |
+//! | 16 | g | GUID, UTF-8 |
+//! | 16+g | 8 | payload length `p` (`u64`) |
+//! | 24+g | 1 | FMI state code (0 Instantiated, 1 InitializationMode, 2 StepComplete, 3 Error, 4 Terminated) |
+//! | 25+g | 8 | start time (`f64` bits, from `fmi2SetupExperiment`) |
+//! | 33+g | 1 | stop time defined (0/1) |
+//! | 34+g | 8 | stop time (`f64` bits; 0 when undefined) |
+//! | 42+g | p | the model's [`Model::serialize`](crate::Model::serialize) payload |
+//! | 42+g+p | 4 | CRC-32 (IEEE 802.3, reflected, as zlib/PNG) of every preceding byte |
+//!
+//! Checks on decoding, in this order, each with its own message: minimum
+//! length, magic, version, exact total length (truncated / trailing bytes),
+//! checksum, GUID, layer fields, then the model's own `deserialize`.
+
+use crate::bytes::{Reader, put_f64, put_u8, put_u32, put_u64};
+use crate::state::FmiState;
+
+/// Magic bytes at the start of every serialized FMU state.
+pub const MAGIC: [u8; 8] = *b"UDFMI2ST";
+/// Version of the envelope layout; bump on any change.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Fixed size of the layer fields.
+const LAYER_FIELDS: usize = 1 + 8 + 1 + 8;
+/// Smallest possible blob: magic, version, GUID length, payload length, layer fields, CRC.
+const MIN_LEN: usize = 8 + 4 + 4 + 8 + LAYER_FIELDS + 4;
+
+/// The layer's part of an instance state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LayerState {
+    pub state: FmiState,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+}
+
+/// CRC-32 lookup table, computed at compile time. (Hand-written rather than
+/// the `crc32fast` crate to keep the FMU binaries dependency-free; speed does
+/// not matter here: FMU states are small and serialized rarely.)
+const CRC_TABLE: [u32; 256] = {
+    let mut t = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
+
+/// CRC-32 (IEEE) of `bytes`.
+pub fn crc32(bytes: &[u8]) -> u32 {
+    !bytes.iter().fold(!0u32, |c, &b| {
+        CRC_TABLE[((c ^ u32::from(b)) & 0xff) as usize] ^ (c >> 8)
+    })
+}
+
+/// Build the envelope.
+pub(crate) fn encode(guid: &str, layer: &LayerState, payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(MIN_LEN + guid.len() + payload.len());
+    out.extend_from_slice(&MAGIC);
+    put_u32(&mut out, FORMAT_VERSION);
+    put_u32(
+        &mut out,
+        u32::try_from(guid.len()).expect("GUID longer than 4 GiB"),
+    );
+    out.extend_from_slice(guid.as_bytes());
+    put_u64(&mut out, payload.len() as u64);
+    put_u8(&mut out, layer.state.code());
+    put_f64(&mut out, layer.start_time);
+    put_u8(&mut out, u8::from(layer.stop_time.is_some()));
+    put_f64(&mut out, layer.stop_time.unwrap_or(0.0));
+    out.extend_from_slice(payload);
+    let crc = crc32(&out);
+    put_u32(&mut out, crc);
+    out
+}
+
+/// Check the envelope and split it into the layer fields and the model payload.
+pub(crate) fn decode<'a>(bytes: &'a [u8], guid: &str) -> Result<(LayerState, &'a [u8]), String> {
+    if bytes.len() < MIN_LEN {
+        return Err(format!(
+            "truncated FMU state: {} bytes, a valid one has at least {MIN_LEN}",
+            bytes.len()
+        ));
+    }
+    let mut r = Reader::new(bytes);
+    if r.take(8, "magic")? != MAGIC {
+        return Err("not a serialized FMU state of this layer (bad magic bytes)".to_string());
+    }
+    let version = r.u32("format version")?;
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "unsupported FMU state format version {version} (this FMU reads version {FORMAT_VERSION})"
+        ));
+    }
+    let guid_len = r.u32("GUID length")? as usize;
+    // Total length implied by the header; computed without overflow on garbage.
+    let expected = |payload_len: u64| -> Option<u64> {
+        (MIN_LEN as u64)
+            .checked_add(guid_len as u64)?
+            .checked_add(payload_len)
+    };
+    if guid_len > bytes.len() - MIN_LEN {
+        return Err(format!(
+            "truncated or corrupted FMU state: GUID length {guid_len} exceeds the {} bytes given",
+            bytes.len()
+        ));
+    }
+    let blob_guid = r.take(guid_len, "GUID")?;
+    let payload_len = r.u64("payload length")?;
+    match expected(payload_len) {
+        Some(n) if n == bytes.len() as u64 => {}
+        Some(n) if n > bytes.len() as u64 => {
+            return Err(format!(
+                "truncated FMU state: header announces {n} bytes, {} given",
+                bytes.len()
+            ));
+        }
+        Some(n) => {
+            return Err(format!(
+                "FMU state has {} trailing bytes (header announces {n} bytes, {} given)",
+                bytes.len() as u64 - n,
+                bytes.len()
+            ));
+        }
+        None => return Err("corrupted FMU state: absurd payload length".to_string()),
+    }
+    let body = &bytes[..bytes.len() - 4];
+    let stored = u32::from_le_bytes(bytes[bytes.len() - 4..].try_into().expect("4 bytes"));
+    let actual = crc32(body);
+    if stored != actual {
+        return Err(format!(
+            "corrupted FMU state: checksum mismatch (stored {stored:08x}, computed {actual:08x})"
+        ));
+    }
+    if blob_guid != guid.as_bytes() {
+        return Err(format!(
+            "FMU state belongs to another model: GUID {} (this instance: {guid})",
+            String::from_utf8_lossy(blob_guid)
+        ));
+    }
+    let code = r.u8("FMI state")?;
+    let state = FmiState::from_code(code)
+        .ok_or_else(|| format!("corrupted FMU state: invalid FMI state code {code}"))?;
+    let start_time = r.f64("start time")?;
+    let stop_defined = r.bool("stop time defined")?;
+    let stop = r.f64("stop time")?;
+    let payload = r.take(payload_len as usize, "payload")?;
+    Ok((
+        LayerState {
+            state,
+            start_time,
+            stop_time: stop_defined.then_some(stop),
+        },
+        payload,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc_of_known_vector() {
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        assert_eq!(crc32(b""), 0);
+    }
+
+    #[test]
+    fn round_trip_and_every_flipped_byte_refused() {
+        let layer = LayerState {
+            state: FmiState::StepComplete,
+            start_time: -0.0,
+            stop_time: Some(1.5),
+        };
+        let blob = encode("{g}", &layer, &[1, 2, 3, 4]);
+        let (l, p) = decode(&blob, "{g}").unwrap();
+        assert_eq!(l, layer);
+        assert!(l.start_time.is_sign_negative());
+        assert_eq!(p, &[1, 2, 3, 4]);
+        for i in 0..blob.len() {
+            for bit in 0..8 {
+                let mut b = blob.clone();
+                b[i] ^= 1 << bit;
+                assert!(decode(&b, "{g}").is_err(), "byte {i} bit {bit}");
+            }
+        }
+        for n in 0..blob.len() {
+            assert!(decode(&blob[..n], "{g}").is_err(), "truncated to {n}");
+        }
+        assert!(decode(&blob, "{h}").unwrap_err().contains("GUID"));
+    }
+}

@@ -1,0 +1,810 @@
+//! One FMU instance: the safe, generic heart of the layer.
+//!
+//! The C shims in [`crate::abi`] turn raw arguments into slices and options
+//! (`None` = a NULL pointer where data was required), check the allowed-state
+//! mask ([`Instance::check`]) and then call one method here. Nothing in this
+//! module is `unsafe`.
+
+use std::collections::HashMap;
+use std::ffi::{CStr, CString, c_char};
+use std::path::Path;
+
+use crate::abi::RawLogger;
+use crate::description::{BaseType, Causality, ModelDescription, Variability};
+use crate::envelope::{self, LayerState};
+use crate::logger::Logger;
+use crate::model::{Log, Model};
+use crate::state::{FmiState, Func, Status};
+use crate::uri::file_uri_to_path;
+
+/// `fmi2StatusKind` values.
+pub(crate) mod status_kind {
+    pub const DO_STEP_STATUS: i32 = 0;
+    pub const PENDING_STATUS: i32 = 1;
+    pub const LAST_SUCCESSFUL_TIME: i32 = 2;
+    pub const TERMINATED: i32 = 3;
+}
+
+/// What the layer knows about one value reference.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Slot {
+    /// Index into `ModelDescription::variables`.
+    var: u32,
+    causality: Causality,
+    variability: Variability,
+}
+
+/// Value reference -> variable, for one base type; O(1) lookup.
+#[derive(Debug, Clone)]
+enum Table {
+    /// Used when value references are reasonably dense (the usual case).
+    Dense(Vec<Option<Slot>>),
+    /// Fallback for sparse value references.
+    Sparse(HashMap<u32, Slot>),
+}
+
+impl Table {
+    fn build(desc: &ModelDescription, base: BaseType) -> Table {
+        let vars: Vec<(u32, Slot)> = desc
+            .variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.kind.base_type() == base)
+            .map(|(i, v)| {
+                (
+                    v.value_reference,
+                    Slot {
+                        var: i as u32,
+                        causality: v.causality,
+                        variability: v.variability,
+                    },
+                )
+            })
+            .collect();
+        let max = vars.iter().map(|(vr, _)| *vr as usize).max();
+        match max {
+            Some(m) if m > 256 + 16 * vars.len() => {
+                let mut h = HashMap::with_capacity(vars.len());
+                for (vr, s) in vars {
+                    // Aliases (same vr twice): the first declaration wins.
+                    h.entry(vr).or_insert(s);
+                }
+                Table::Sparse(h)
+            }
+            _ => {
+                let mut d = vec![None; max.map_or(0, |m| m + 1)];
+                for (vr, s) in vars {
+                    d[vr as usize].get_or_insert(s);
+                }
+                Table::Dense(d)
+            }
+        }
+    }
+
+    #[inline]
+    fn get(&self, vr: u32) -> Option<Slot> {
+        match self {
+            Table::Dense(d) => d.get(vr as usize).copied().flatten(),
+            Table::Sparse(h) => h.get(&vr).copied(),
+        }
+    }
+}
+
+/// Per-base-type index tables.
+#[derive(Debug, Clone)]
+struct VrIndex {
+    real: Table,
+    integer: Table,
+    boolean: Table,
+    string: Table,
+}
+
+impl VrIndex {
+    fn build(desc: &ModelDescription) -> Self {
+        VrIndex {
+            real: Table::build(desc, BaseType::Real),
+            integer: Table::build(desc, BaseType::Integer),
+            boolean: Table::build(desc, BaseType::Boolean),
+            string: Table::build(desc, BaseType::String),
+        }
+    }
+
+    #[inline]
+    fn table(&self, base: BaseType) -> &Table {
+        match base {
+            BaseType::Real => &self.real,
+            BaseType::Integer => &self.integer,
+            BaseType::Boolean => &self.boolean,
+            BaseType::String => &self.string,
+        }
+    }
+}
+
+/// Why a variable cannot be set now (`None`: it can).
+fn set_refusal(slot: Slot, state: FmiState) -> Option<&'static str> {
+    use Causality as C;
+    use FmiState as S;
+    use Variability as V;
+    if slot.variability == V::Constant {
+        return Some("is a constant and can never be set");
+    }
+    let before_exit = matches!(state, S::Instantiated | S::InitializationMode);
+    match slot.causality {
+        C::Parameter => match slot.variability {
+            V::Fixed if before_exit => None,
+            V::Fixed => {
+                Some("is a fixed parameter and can only be set before fmi2ExitInitializationMode")
+            }
+            V::Tunable if before_exit || state == S::StepComplete => None,
+            V::Tunable => Some("is a tunable parameter and cannot be set in this state"),
+            _ => Some("is a parameter with a variability other than fixed/tunable"),
+        },
+        C::Input if before_exit || state == S::StepComplete => None,
+        C::Input => Some("is an input and cannot be set in this state"),
+        C::Output => Some("is an output and can never be set"),
+        C::CalculatedParameter => Some("is a calculated parameter and can never be set"),
+        C::Local => Some("is a local variable and can never be set"),
+    }
+}
+
+/// A copy of an instance state (`fmi2GetFMUstate`).
+#[derive(Clone)]
+pub(crate) struct Snapshot<M> {
+    pub(crate) model: M,
+    pub(crate) layer: LayerState,
+}
+
+/// Arguments of `fmi2Instantiate`, already converted from C.
+pub(crate) struct InstantiateArgs<'a> {
+    pub instance_name: Option<&'a str>,
+    pub fmu_type: i32,
+    pub guid: Option<&'a str>,
+    pub resource_location: Option<&'a str>,
+    /// Whether the `fmi2CallbackFunctions` pointer was non-NULL.
+    pub have_functions: bool,
+    /// Whether `allocateMemory` and `freeMemory` are both non-NULL.
+    pub have_memory_callbacks: bool,
+    pub logging_on: bool,
+}
+
+/// One instance.
+pub(crate) struct Instance<M: Model> {
+    /// Unique in the process; tags the FMU states this instance creates.
+    pub(crate) id: u64,
+    model: M,
+    /// The freshly instantiated model, for `fmi2Reset`.
+    fresh: M,
+    layer: LayerState,
+    pub(crate) log: Logger,
+    index: VrIndex,
+    /// Backing store of the strings last returned by `fmi2GetString`.
+    strings_out: Vec<CString>,
+}
+
+fn next_id() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
+
+fn fresh_layer(desc: &ModelDescription) -> LayerState {
+    LayerState {
+        state: FmiState::Instantiated,
+        start_time: desc.default_experiment.map_or(0.0, |d| d.start_time),
+        stop_time: None,
+    }
+}
+
+impl<M: Model> Instance<M> {
+    /// `fmi2Instantiate`. `None` means "return NULL"; the reason was logged.
+    pub(crate) fn instantiate(args: InstantiateArgs<'_>, raw: RawLogger) -> Option<Self> {
+        let f = "fmi2Instantiate";
+        if !args.have_functions {
+            return None; // no logger to tell
+        }
+        let mut log = Logger::new(raw, args.instance_name.unwrap_or("?"), args.logging_on);
+        if args.instance_name.is_none() {
+            log.error(&format!("{f}: instanceName is NULL or not UTF-8"));
+            return None;
+        }
+        if args.fmu_type != 1 {
+            log.error(&format!(
+                "{f}: fmuType = {} ({}) is not supported; {} is a co-simulation FMU (fmi2CoSimulation = 1)",
+                args.fmu_type,
+                if args.fmu_type == 0 { "fmi2ModelExchange" } else { "unknown" },
+                M::MODEL_IDENTIFIER
+            ));
+            return None;
+        }
+        if !args.have_memory_callbacks {
+            log.error(&format!(
+                "{f}: the callback functions allocateMemory and freeMemory are required (got NULL)"
+            ));
+            return None;
+        }
+        let Some(guid) = args.guid else {
+            log.error(&format!("{f}: fmuGUID is NULL or not UTF-8"));
+            return None;
+        };
+        let resources = match args.resource_location {
+            None => {
+                log.warning(&format!(
+                    "{f}: no fmuResourceLocation given; the model gets no resources folder"
+                ));
+                None
+            }
+            Some(uri) => match file_uri_to_path(uri) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    log.warning(&format!(
+                        "{f}: unusable fmuResourceLocation ({e}); the model gets no resources folder"
+                    ));
+                    None
+                }
+            },
+        };
+        let model = match M::instantiate(resources.as_deref().map(Path::new), &log) {
+            Ok(m) => m,
+            Err(e) => {
+                log.error(&format!(
+                    "{f}: {} could not be instantiated: {e}",
+                    M::MODEL_IDENTIFIER
+                ));
+                return None;
+            }
+        };
+        let desc = model.description();
+        if desc.guid != guid {
+            log.error(&format!(
+                "{f}: GUID mismatch: the host passed {guid} but this binary of {} has {}",
+                M::MODEL_IDENTIFIER,
+                desc.guid
+            ));
+            return None;
+        }
+        for (cat, _) in &desc.log_categories {
+            log.add_category(cat, args.logging_on);
+        }
+        let index = VrIndex::build(desc);
+        let layer = fresh_layer(desc);
+        Some(Instance {
+            id: next_id(),
+            fresh: model.clone(),
+            model,
+            layer,
+            log,
+            index,
+            strings_out: Vec::new(),
+        })
+    }
+
+    fn desc(&self) -> &ModelDescription {
+        self.model.description()
+    }
+
+    /// Log an error of `func` and return `fmi2Error`.
+    #[cold]
+    pub(crate) fn fail(&self, func: Func, message: &str) -> Status {
+        self.log.error(&format!("{func}: {message}"));
+        Status::Error
+    }
+
+    /// The allowed-state check: `Err(fmi2Error)` (logged) if `func` may not be called now.
+    #[inline]
+    pub(crate) fn check(&self, func: Func) -> Result<(), Status> {
+        if func.allowed_in(self.layer.state) {
+            Ok(())
+        } else {
+            Err(self.wrong_state(func))
+        }
+    }
+
+    #[cold]
+    fn wrong_state(&self, func: Func) -> Status {
+        self.fail(
+            func,
+            &format!(
+                "illegal call sequence: called in state {}; allowed in: {}",
+                self.layer.state,
+                func.allowed_states()
+            ),
+        )
+    }
+
+    /// A panic was caught in `func`: the instance is unusable from now on.
+    #[cold]
+    pub(crate) fn on_panic(&mut self, func: Func, what: &str) {
+        self.layer.state = FmiState::Fatal;
+        self.log.fatal(&format!(
+            "{func}: internal error (panic: {what}); the instance is in state Fatal and can only be freed"
+        ));
+    }
+
+    #[cold]
+    fn null(&self, func: Func, what: &str, n: usize) -> Status {
+        self.fail(func, &format!("{what} is NULL with {n} elements"))
+    }
+
+    #[cold]
+    fn unknown_vr(&self, func: Func, base: BaseType, vr: u32) -> Status {
+        self.fail(
+            func,
+            &format!("unknown value reference {vr} (no {base:?} variable has it)"),
+        )
+    }
+
+    fn var_name(&self, slot: Slot) -> &str {
+        &self.desc().variables[slot.var as usize].name
+    }
+
+    // ---------------------------------------------------------------- lifecycle
+
+    /// `fmi2SetDebugLogging`. `categories`: `None` = NULL array with n > 0;
+    /// an element `None` = NULL or non-UTF-8 string.
+    pub(crate) fn set_debug_logging(
+        &mut self,
+        on: bool,
+        n: usize,
+        categories: Option<&[Option<&str>]>,
+    ) -> Status {
+        let f = Func::SetDebugLogging;
+        let Some(cats) = categories else {
+            return self.null(f, "categories[]", n);
+        };
+        if cats.is_empty() {
+            self.log.set_all(on);
+            return Status::Ok;
+        }
+        for (i, c) in cats.iter().enumerate() {
+            match c {
+                None => return self.fail(f, &format!("categories[{i}] is NULL or not UTF-8")),
+                Some(c) if !self.log.knows(c) => {
+                    return self.fail(
+                        f,
+                        &format!(
+                            "unknown log category '{c}' (known: {})",
+                            self.log.category_names()
+                        ),
+                    );
+                }
+                Some(_) => {}
+            }
+        }
+        for c in cats.iter().flatten() {
+            self.log.set(c, on);
+        }
+        Status::Ok
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub(crate) fn setup_experiment(
+        &mut self,
+        start_time: f64,
+        stop_time_defined: bool,
+        stop_time: f64,
+    ) -> Status {
+        let f = Func::SetupExperiment;
+        if !start_time.is_finite() {
+            return self.fail(f, &format!("startTime = {start_time} is not finite"));
+        }
+        if stop_time_defined && !(stop_time.is_finite() && stop_time >= start_time) {
+            return self.fail(
+                f,
+                &format!("stopTime = {stop_time} must be finite and >= startTime = {start_time}"),
+            );
+        }
+        self.layer.start_time = start_time;
+        self.layer.stop_time = stop_time_defined.then_some(stop_time);
+        Status::Ok
+    }
+
+    /// `fmi2EnterInitializationMode`; on a model error the instance is restored
+    /// and stays in `Instantiated`.
+    pub(crate) fn enter_initialization_mode(&mut self) -> Status {
+        let backup = self.model.clone();
+        match self
+            .model
+            .enter_initialization(self.layer.start_time, self.layer.stop_time)
+        {
+            Ok(()) => {
+                self.layer.state = FmiState::InitializationMode;
+                Status::Ok
+            }
+            Err(e) => {
+                self.model = backup;
+                self.fail(Func::EnterInitializationMode, &e)
+            }
+        }
+    }
+
+    /// `fmi2ExitInitializationMode`; on a model error the instance is restored
+    /// and stays in `InitializationMode`.
+    pub(crate) fn exit_initialization_mode(&mut self) -> Status {
+        let backup = self.model.clone();
+        match self.model.exit_initialization(&self.log) {
+            Ok(()) => {
+                self.layer.state = FmiState::StepComplete;
+                Status::Ok
+            }
+            Err(e) => {
+                self.model = backup;
+                self.fail(Func::ExitInitializationMode, &e)
+            }
+        }
+    }
+
+    /// `fmi2Terminate`.
+    pub(crate) fn terminate(&mut self) -> Status {
+        self.layer.state = FmiState::Terminated;
+        Status::Ok
+    }
+
+    /// `fmi2Reset`: back to the freshly instantiated model (logging settings are kept).
+    pub(crate) fn reset(&mut self) -> Status {
+        self.model = self.fresh.clone();
+        self.layer = fresh_layer(self.fresh.description());
+        self.strings_out.clear();
+        Status::Ok
+    }
+
+    /// `fmi2DoStep`.
+    #[inline]
+    pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Status {
+        if !(t.is_finite() && h.is_finite() && h > 0.0) {
+            return self.fail(
+                Func::DoStep,
+                &format!(
+                    "currentCommunicationPoint = {t} must be finite and communicationStepSize = {h} finite and > 0"
+                ),
+            );
+        }
+        match self.model.do_step(t, h, &self.log) {
+            Ok(()) => Status::Ok,
+            Err(e) => self.step_failed(t, h, &e),
+        }
+    }
+
+    #[cold]
+    fn step_failed(&mut self, t: f64, h: f64, e: &str) -> Status {
+        self.layer.state = FmiState::Error;
+        self.fail(
+            Func::DoStep,
+            &format!("step [{t}, {t} + {h}) failed: {e}; the instance is now in state Error"),
+        )
+    }
+
+    // ---------------------------------------------------------------- getters
+
+    /// Look up every value reference first (so a bad one leaves `out` untouched), then read.
+    #[inline]
+    fn get_values<T>(
+        &self,
+        func: Func,
+        base: BaseType,
+        vr: Option<&[u32]>,
+        out: Option<&mut [T]>,
+        n: usize,
+        read: impl Fn(&M, u32) -> T,
+    ) -> Status {
+        let Some(vr) = vr else {
+            return self.null(func, "vr[]", n);
+        };
+        let Some(out) = out else {
+            return self.null(func, "value[]", n);
+        };
+        let table = self.index.table(base);
+        for &r in vr {
+            if table.get(r).is_none() {
+                return self.unknown_vr(func, base, r);
+            }
+        }
+        for (o, &r) in out.iter_mut().zip(vr) {
+            *o = read(&self.model, r);
+        }
+        Status::Ok
+    }
+
+    /// `fmi2GetReal`.
+    #[inline]
+    pub(crate) fn get_real(&self, vr: Option<&[u32]>, out: Option<&mut [f64]>, n: usize) -> Status {
+        self.get_values(Func::GetReal, BaseType::Real, vr, out, n, M::get_real)
+    }
+
+    /// `fmi2GetInteger`.
+    pub(crate) fn get_integer(
+        &self,
+        vr: Option<&[u32]>,
+        out: Option<&mut [i32]>,
+        n: usize,
+    ) -> Status {
+        self.get_values(
+            Func::GetInteger,
+            BaseType::Integer,
+            vr,
+            out,
+            n,
+            M::get_integer,
+        )
+    }
+
+    /// `fmi2GetBoolean` (fmi2True = 1, fmi2False = 0).
+    pub(crate) fn get_boolean(
+        &self,
+        vr: Option<&[u32]>,
+        out: Option<&mut [i32]>,
+        n: usize,
+    ) -> Status {
+        self.get_values(Func::GetBoolean, BaseType::Boolean, vr, out, n, |m, r| {
+            i32::from(m.get_boolean(r))
+        })
+    }
+
+    /// `fmi2GetString`: the returned pointers stay valid until the next
+    /// `fmi2GetString`, `fmi2Reset` or `fmi2FreeInstance` of this instance.
+    pub(crate) fn get_string(
+        &mut self,
+        vr: Option<&[u32]>,
+        out: Option<&mut [*const c_char]>,
+        n: usize,
+    ) -> Status {
+        let f = Func::GetString;
+        let Some(vr) = vr else {
+            return self.null(f, "vr[]", n);
+        };
+        let Some(out) = out else {
+            return self.null(f, "value[]", n);
+        };
+        for &r in vr {
+            if self.index.string.get(r).is_none() {
+                return self.unknown_vr(f, BaseType::String, r);
+            }
+        }
+        self.strings_out = vr
+            .iter()
+            .map(|&r| crate::logger::c_string(self.model.get_string(r)))
+            .collect();
+        for (o, s) in out.iter_mut().zip(&self.strings_out) {
+            *o = s.as_ptr();
+        }
+        Status::Ok
+    }
+
+    // ---------------------------------------------------------------- setters
+
+    /// The two-phase setter: validate every element (value reference, causality and
+    /// variability in the current state, layer check, model check), then apply all.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn set_values<T: Copy + std::fmt::Debug>(
+        &mut self,
+        func: Func,
+        base: BaseType,
+        vr: Option<&[u32]>,
+        values: Option<&[T]>,
+        n: usize,
+        layer_check: impl Fn(T) -> Option<&'static str>,
+        model_check: impl Fn(&M, u32, T) -> Result<(), String>,
+        apply: impl Fn(&mut M, u32, T),
+    ) -> Status {
+        let Some(vr) = vr else {
+            return self.null(func, "vr[]", n);
+        };
+        let Some(values) = values else {
+            return self.null(func, "value[]", n);
+        };
+        let state = self.layer.state;
+        for (&r, &v) in vr.iter().zip(values) {
+            let Some(slot) = self.index.table(base).get(r) else {
+                return self.unknown_vr(func, base, r);
+            };
+            if let Some(why) = set_refusal(slot, state) {
+                return self.fail(
+                    func,
+                    &format!(
+                        "variable '{}' (vr {r}) {why} (state {state}); nothing was set",
+                        self.var_name(slot)
+                    ),
+                );
+            }
+            if let Some(why) = layer_check(v) {
+                return self.fail(
+                    func,
+                    &format!(
+                        "value {v:?} for variable '{}' (vr {r}) refused: {why}; nothing was set",
+                        self.var_name(slot)
+                    ),
+                );
+            }
+            if let Err(e) = model_check(&self.model, r, v) {
+                return self.fail(
+                    func,
+                    &format!(
+                        "value {v:?} for variable '{}' (vr {r}) refused: {e}; nothing was set",
+                        self.var_name(slot)
+                    ),
+                );
+            }
+        }
+        for (&r, &v) in vr.iter().zip(values) {
+            apply(&mut self.model, r, v);
+        }
+        Status::Ok
+    }
+
+    /// `fmi2SetReal`: non-finite values are refused.
+    #[inline]
+    pub(crate) fn set_real(
+        &mut self,
+        vr: Option<&[u32]>,
+        values: Option<&[f64]>,
+        n: usize,
+    ) -> Status {
+        self.set_values(
+            Func::SetReal,
+            BaseType::Real,
+            vr,
+            values,
+            n,
+            |v: f64| (!v.is_finite()).then_some("not finite"),
+            M::check_real,
+            M::set_real,
+        )
+    }
+
+    /// `fmi2SetInteger`.
+    pub(crate) fn set_integer(
+        &mut self,
+        vr: Option<&[u32]>,
+        values: Option<&[i32]>,
+        n: usize,
+    ) -> Status {
+        self.set_values(
+            Func::SetInteger,
+            BaseType::Integer,
+            vr,
+            values,
+            n,
+            |_| None,
+            M::check_integer,
+            M::set_integer,
+        )
+    }
+
+    /// `fmi2SetBoolean`: 0 is false, any other value true.
+    pub(crate) fn set_boolean(
+        &mut self,
+        vr: Option<&[u32]>,
+        values: Option<&[i32]>,
+        n: usize,
+    ) -> Status {
+        self.set_values(
+            Func::SetBoolean,
+            BaseType::Boolean,
+            vr,
+            values,
+            n,
+            |_| None,
+            |m, r, v| m.check_boolean(r, v != 0),
+            |m, r, v| m.set_boolean(r, v != 0),
+        )
+    }
+
+    /// `fmi2SetString`: an element `None` is a NULL or non-UTF-8 string (refused).
+    pub(crate) fn set_string(
+        &mut self,
+        vr: Option<&[u32]>,
+        values: Option<&[Option<&CStr>]>,
+        n: usize,
+    ) -> Status {
+        let f = Func::SetString;
+        let Some(values) = values else {
+            return self.null(f, "value[]", n);
+        };
+        let mut strs: Vec<&str> = Vec::with_capacity(values.len());
+        for (i, v) in values.iter().enumerate() {
+            match v.map(|c| c.to_str()) {
+                Some(Ok(s)) => strs.push(s),
+                Some(Err(_)) => return self.fail(f, &format!("value[{i}] is not UTF-8")),
+                None => return self.fail(f, &format!("value[{i}] is NULL")),
+            }
+        }
+        self.set_values(
+            f,
+            BaseType::String,
+            vr,
+            Some(&strs),
+            n,
+            |_| None,
+            M::check_string,
+            M::set_string,
+        )
+    }
+
+    // ---------------------------------------------------------------- FMU state
+
+    /// `fmi2GetFMUstate`: a copy of the model and the layer state.
+    pub(crate) fn snapshot(&self) -> Snapshot<M> {
+        Snapshot {
+            model: self.model.clone(),
+            layer: self.layer,
+        }
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub(crate) fn restore(&mut self, s: &Snapshot<M>) {
+        self.model = s.model.clone();
+        self.layer = s.layer;
+    }
+
+    /// The serialized form of `s` (see [`crate::envelope`]).
+    pub(crate) fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
+        let mut payload = Vec::new();
+        s.model.serialize(&mut payload);
+        envelope::encode(&self.desc().guid, &s.layer, &payload)
+    }
+
+    /// Parse a serialized state; nothing is modified.
+    pub(crate) fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
+        let (layer, payload) = envelope::decode(bytes, &self.desc().guid)?;
+        let model = self
+            .model
+            .deserialize(payload)
+            .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
+        Ok(Snapshot { model, layer })
+    }
+
+    // ---------------------------------------------------------------- status
+
+    /// `fmi2GetStatus`: nothing is pending in a synchronous slave.
+    pub(crate) fn get_status(&self, kind: i32) -> Status {
+        self.status_kind(Func::GetStatus, kind)
+            .map_or(Status::Error, |()| Status::Discard)
+    }
+
+    fn status_kind(&self, func: Func, kind: i32) -> Result<(), ()> {
+        if (0..=3).contains(&kind) {
+            Ok(())
+        } else {
+            self.fail(func, &format!("invalid fmi2StatusKind {kind}"));
+            Err(())
+        }
+    }
+
+    /// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` is the model time.
+    pub(crate) fn get_real_status(&self, kind: i32, out: &mut f64) -> Status {
+        match self.status_kind(Func::GetRealStatus, kind) {
+            Err(()) => Status::Error,
+            Ok(()) if kind == status_kind::LAST_SUCCESSFUL_TIME => {
+                *out = self.model.time();
+                Status::Ok
+            }
+            Ok(()) => Status::Discard,
+        }
+    }
+
+    /// `fmi2GetIntegerStatus`: no integer status is defined for co-simulation.
+    pub(crate) fn get_integer_status(&self, kind: i32) -> Status {
+        self.status_kind(Func::GetIntegerStatus, kind)
+            .map_or(Status::Error, |()| Status::Discard)
+    }
+
+    /// `fmi2GetBooleanStatus`: `fmi2Terminated` is always false (the slave never asks to stop).
+    pub(crate) fn get_boolean_status(&self, kind: i32, out: &mut i32) -> Status {
+        match self.status_kind(Func::GetBooleanStatus, kind) {
+            Err(()) => Status::Error,
+            Ok(()) if kind == status_kind::TERMINATED => {
+                *out = 0;
+                Status::Ok
+            }
+            Ok(()) => Status::Discard,
+        }
+    }
+
+    /// `fmi2GetStringStatus`: `fmi2PendingStatus` is never available.
+    pub(crate) fn get_string_status(&self, kind: i32) -> Status {
+        let _ = status_kind::PENDING_STATUS;
+        let _ = status_kind::DO_STEP_STATUS;
+        self.status_kind(Func::GetStringStatus, kind)
+            .map_or(Status::Error, |()| Status::Discard)
+    }
+}

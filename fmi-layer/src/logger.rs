@@ -1,0 +1,177 @@
+//! The layer's logger: forwards to the host's `fmi2CallbackLogger` with
+//! per-category filtering, and implements the model-facing [`Log`] trait.
+
+use std::ffi::CString;
+
+use crate::abi::RawLogger;
+use crate::model::Log;
+use crate::state::Status;
+
+/// Category of warnings (`fmi2Warning`), filtered.
+pub const LOG_STATUS_WARNING: &str = "logStatusWarning";
+/// Category of errors (`fmi2Error`); errors are always logged.
+pub const LOG_STATUS_ERROR: &str = "logStatusError";
+/// Category of fatal errors (`fmi2Fatal`); always logged.
+pub const LOG_STATUS_FATAL: &str = "logStatusFatal";
+/// Enabling this category enables every category.
+pub const LOG_ALL: &str = "logAll";
+
+/// The standard categories every FMU of the layer supports, as
+/// `(name, description)`; a model may list them in its
+/// [`ModelDescription::log_categories`](crate::ModelDescription::log_categories)
+/// (see [`with_standard_log_categories`]) so that `modelDescription.xml` declares them.
+pub const STANDARD_LOG_CATEGORIES: [(&str, &str); 4] = [
+    (LOG_STATUS_WARNING, "Warnings (fmi2Warning)"),
+    (LOG_STATUS_ERROR, "Errors (fmi2Error); always logged"),
+    (LOG_STATUS_FATAL, "Fatal errors (fmi2Fatal); always logged"),
+    (LOG_ALL, "All messages of every category"),
+];
+
+/// The standard categories followed by the model's own ones (deduplicated by name),
+/// ready for [`ModelDescription::log_categories`](crate::ModelDescription::log_categories).
+pub fn with_standard_log_categories(own: &[(&str, &str)]) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = STANDARD_LOG_CATEGORIES
+        .iter()
+        .map(|(n, d)| (n.to_string(), d.to_string()))
+        .collect();
+    for (n, d) in own {
+        if !v.iter().any(|(m, _)| m == n) {
+            v.push((n.to_string(), d.to_string()));
+        }
+    }
+    v
+}
+
+struct Category {
+    name: String,
+    c_name: CString,
+    enabled: bool,
+}
+
+/// Logger of one instance.
+pub(crate) struct Logger {
+    raw: RawLogger,
+    instance_name: CString,
+    categories: Vec<Category>,
+    /// Fast path: `false` when no category is enabled.
+    any_enabled: bool,
+}
+
+/// A C string from arbitrary text (interior NULs become `?`).
+pub(crate) fn c_string(s: &str) -> CString {
+    CString::new(s.replace('\0', "?")).expect("no NUL left")
+}
+
+impl Logger {
+    /// A logger with the standard categories, all set to `logging_on`.
+    pub(crate) fn new(raw: RawLogger, instance_name: &str, logging_on: bool) -> Self {
+        let mut l = Logger {
+            raw,
+            instance_name: c_string(instance_name),
+            categories: Vec::new(),
+            any_enabled: false,
+        };
+        for (n, _) in STANDARD_LOG_CATEGORIES {
+            l.add_category(n, logging_on);
+        }
+        l
+    }
+
+    /// Declare a (model) category, unless it exists already.
+    pub(crate) fn add_category(&mut self, name: &str, enabled: bool) {
+        if !self.categories.iter().any(|c| c.name == name) {
+            self.categories.push(Category {
+                name: name.to_string(),
+                c_name: c_string(name),
+                enabled,
+            });
+        }
+        self.refresh();
+    }
+
+    fn refresh(&mut self) {
+        self.any_enabled = self.categories.iter().any(|c| c.enabled);
+    }
+
+    /// Whether `name` is a declared category.
+    pub(crate) fn knows(&self, name: &str) -> bool {
+        self.categories.iter().any(|c| c.name == name)
+    }
+
+    /// Names of all declared categories.
+    pub(crate) fn category_names(&self) -> String {
+        self.categories
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Set every category.
+    pub(crate) fn set_all(&mut self, on: bool) {
+        for c in &mut self.categories {
+            c.enabled = on;
+        }
+        self.refresh();
+    }
+
+    /// Set one known category.
+    pub(crate) fn set(&mut self, name: &str, on: bool) {
+        for c in &mut self.categories {
+            if c.name == name {
+                c.enabled = on;
+            }
+        }
+        self.refresh();
+    }
+
+    /// Whether messages of `category` are forwarded.
+    #[inline]
+    pub(crate) fn enabled(&self, category: &str) -> bool {
+        self.any_enabled
+            && self
+                .categories
+                .iter()
+                .any(|c| c.enabled && (c.name == category || c.name == LOG_ALL))
+    }
+
+    fn emit(&self, status: Status, category: &str, message: &str) {
+        if !self.raw.present() {
+            return;
+        }
+        let owned;
+        let cat = match self.categories.iter().find(|c| c.name == category) {
+            Some(c) => c.c_name.as_c_str(),
+            None => {
+                owned = c_string(category);
+                owned.as_c_str()
+            }
+        };
+        self.raw
+            .emit(&self.instance_name, status, cat, &c_string(message));
+    }
+
+    /// Log an error (`fmi2Error`, `logStatusError`); always forwarded when the host gave a logger.
+    pub(crate) fn error(&self, message: &str) {
+        self.emit(Status::Error, LOG_STATUS_ERROR, message);
+    }
+
+    /// Log a fatal error (`fmi2Fatal`, `logStatusFatal`); always forwarded.
+    pub(crate) fn fatal(&self, message: &str) {
+        self.emit(Status::Fatal, LOG_STATUS_FATAL, message);
+    }
+}
+
+impl Log for Logger {
+    fn info(&self, category: &str, message: &str) {
+        if self.enabled(category) {
+            self.emit(Status::Ok, category, message);
+        }
+    }
+
+    fn warning(&self, message: &str) {
+        if self.enabled(LOG_STATUS_WARNING) {
+            self.emit(Status::Warning, LOG_STATUS_WARNING, message);
+        }
+    }
+}

@@ -1,0 +1,105 @@
+//! `fmuResourceLocation` (a `file:` URI, RFC 8089) to a local path.
+
+use std::path::PathBuf;
+
+/// Parse a `file:` URI into a local path.
+///
+/// Accepted forms: `file:///abs/path`, `file://localhost/abs/path`,
+/// `file:/abs/path`; `%XX` escapes are decoded. On Windows `file:///C:/dir`
+/// gives `C:/dir`. Anything else (another scheme, a remote host, a relative
+/// path, a bad escape, a non-UTF-8 result on non-Unix platforms) is an `Err`
+/// with the reason.
+pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
+    let rest = match uri.get(..5) {
+        Some(s) if s.eq_ignore_ascii_case("file:") => &uri[5..],
+        _ => return Err(format!("'{uri}' is not a file: URI")),
+    };
+    let path = if let Some(after) = rest.strip_prefix("//") {
+        // Authority present: empty or "localhost" only.
+        let slash = after.find('/').unwrap_or(after.len());
+        let host = &after[..slash];
+        if !(host.is_empty() || host.eq_ignore_ascii_case("localhost")) {
+            return Err(format!("'{uri}' names a remote host '{host}'"));
+        }
+        &after[slash..]
+    } else {
+        rest
+    };
+    if !path.starts_with('/') {
+        return Err(format!("'{uri}' does not hold an absolute path"));
+    }
+    // Drop query and fragment, which a file URI should not have anyway.
+    let path = path.split(['?', '#']).next().unwrap_or("");
+    let bytes = percent_decode(path).map_err(|e| format!("'{uri}': {e}"))?;
+    bytes_to_path(bytes).map_err(|e| format!("'{uri}': {e}"))
+}
+
+fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' {
+            let hex = b
+                .get(i + 1..i + 3)
+                .and_then(|h| std::str::from_utf8(h).ok())
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+                .ok_or_else(|| format!("invalid percent escape at byte {i}"))?;
+            if hex == 0 {
+                return Err("percent escape %00 (NUL) in path".to_string());
+            }
+            out.push(hex);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(unix)]
+fn bytes_to_path(bytes: Vec<u8>) -> Result<PathBuf, String> {
+    use std::os::unix::ffi::OsStringExt;
+    Ok(PathBuf::from(std::ffi::OsString::from_vec(bytes)))
+}
+
+#[cfg(not(unix))]
+fn bytes_to_path(bytes: Vec<u8>) -> Result<PathBuf, String> {
+    let s = String::from_utf8(bytes).map_err(|_| "decoded path is not UTF-8".to_string())?;
+    #[cfg(windows)]
+    {
+        let b = s.as_bytes();
+        if b.len() >= 3 && b[0] == b'/' && b[1].is_ascii_alphabetic() && b[2] == b':' {
+            return Ok(PathBuf::from(&s[1..]));
+        }
+    }
+    Ok(PathBuf::from(s))
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn forms() {
+        let p = PathBuf::from("/tmp/a b/res");
+        assert_eq!(file_uri_to_path("file:///tmp/a%20b/res").unwrap(), p);
+        assert_eq!(file_uri_to_path("file:/tmp/a%20b/res").unwrap(), p);
+        assert_eq!(
+            file_uri_to_path("FILE://localhost/tmp/a%20b/res").unwrap(),
+            p
+        );
+        assert_eq!(
+            file_uri_to_path("file:///tmp/%C3%A9/").unwrap(),
+            PathBuf::from("/tmp/é/")
+        );
+        assert!(file_uri_to_path("http://x/y").is_err());
+        assert!(file_uri_to_path("file://server/share").is_err());
+        assert!(file_uri_to_path("file:relative").is_err());
+        assert!(file_uri_to_path("file:///bad%2").is_err());
+        assert!(file_uri_to_path("file:///bad%zz").is_err());
+        assert!(file_uri_to_path("file:///nul%00").is_err());
+        assert!(file_uri_to_path("/tmp/plain").is_err());
+    }
+}
