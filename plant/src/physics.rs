@@ -362,9 +362,12 @@ fn identity<const N: usize>() -> Mat<N> {
     m
 }
 
-/// Matrix exponential by scaling and squaring with a Taylor series
-/// (`||A/2^s||_1 <= 1/2`, summed to below 1e-20 relative).
-fn expm<const N: usize>(a: &Mat<N>) -> Mat<N> {
+/// `exp(A) - I` by scaling and squaring with a Taylor series
+/// (`||A/2^s||_1 <= 1/2`, summed to below 1e-20 relative). Keeping the identity
+/// out (squaring as `S <- 2 S + S^2`) makes the increment `(e^{Ah} - I) x`
+/// accurate relative to itself rather than to `x`, which matters for the slow,
+/// nearly-integrating modes (no drift of equilibria by rounding).
+fn expm_minus_identity<const N: usize>(a: &Mat<N>) -> Mat<N> {
     let norm = one_norm(a);
     let mut s = 0u32;
     let mut scale = 1.0;
@@ -374,9 +377,9 @@ fn expm<const N: usize>(a: &Mat<N>) -> Mat<N> {
     }
     let mut x = *a;
     x.iter_mut().flatten().for_each(|v| *v *= scale);
-    let mut sum = identity::<N>();
-    let mut term = identity::<N>();
-    for k in 1..=40 {
+    let mut sum = x;
+    let mut term = x;
+    for k in 2..=40 {
         term = mat_mul(&term, &x);
         let inv_k = 1.0 / f64::from(k);
         term.iter_mut().flatten().for_each(|v| *v *= inv_k);
@@ -390,7 +393,12 @@ fn expm<const N: usize>(a: &Mat<N>) -> Mat<N> {
         }
     }
     for _ in 0..s {
-        sum = mat_mul(&sum, &sum);
+        let sq = mat_mul(&sum, &sum);
+        for (srow, qrow) in sum.iter_mut().zip(sq.iter()) {
+            for (sv, qv) in srow.iter_mut().zip(qrow.iter()) {
+                *sv = 2.0 * *sv + qv;
+            }
+        }
     }
     sum
 }
@@ -447,13 +455,13 @@ pub struct Propagator {
     lg: f64,
     /// Node fractions `c_1, c_2` of the interior nodes (for the initial guess).
     c_mid: [f64; 2],
-    /// Row `q_l` of `e^{A c_j h}` at the interior nodes.
+    /// Row `q_l` of `e^{A c_j h} - I` at the interior nodes.
     mid_phi: [[f64; 4]; 2],
     /// `q_l` response to a unit current at the interior nodes.
     mid_beta: [f64; 2],
     /// `q_l` response to the four node values of `g` at the interior nodes.
     mid_gamma: [[f64; 4]; 2],
-    /// `e^{A h}`.
+    /// `e^{A h} - I`.
     end_phi: [[f64; 4]; 4],
     /// Response to a unit current at the end.
     end_beta: [f64; 4],
@@ -494,7 +502,7 @@ impl Propagator {
         let blocks = |tau: f64| {
             let mut mt = m_aug;
             mt.iter_mut().flatten().for_each(|e| *e *= tau);
-            let e = expm(&mt);
+            let e = expm_minus_identity(&mt);
             let mut phi = [[0.0; 4]; 4];
             let mut beta = [0.0; 4];
             let mut gamma = [[0.0; 4]; 4];
@@ -551,13 +559,16 @@ impl Propagator {
             g[3] = -self.lg * q_at(1.0).sin();
             let tol = 4.0 * f64::EPSILON * self.lg.abs();
             for _ in 0..30 {
-                let q1 = dot4(&self.mid_phi[0], &x0)
+                let q1 = x0[0]
+                    + dot4(&self.mid_phi[0], &x0)
                     + self.mid_beta[0] * current
                     + dot4(&self.mid_gamma[0], &g);
-                let q2 = dot4(&self.mid_phi[1], &x0)
+                let q2 = x0[0]
+                    + dot4(&self.mid_phi[1], &x0)
                     + self.mid_beta[1] * current
                     + dot4(&self.mid_gamma[1], &g);
-                let q3 = dot4(&self.end_phi[0], &x0)
+                let q3 = x0[0]
+                    + dot4(&self.end_phi[0], &x0)
                     + self.end_beta[0] * current
                     + dot4(&self.end_gamma[0], &g);
                 let n1 = -self.lg * q1.sin();
@@ -574,9 +585,10 @@ impl Propagator {
         }
         let mut x = [0.0; 4];
         for (i, xi) in x.iter_mut().enumerate() {
-            *xi = dot4(&self.end_phi[i], &x0)
-                + self.end_beta[i] * current
-                + dot4(&self.end_gamma[i], &g);
+            *xi = x0[i]
+                + (dot4(&self.end_phi[i], &x0)
+                    + self.end_beta[i] * current
+                    + dot4(&self.end_gamma[i], &g));
         }
         *state = JointState::from_array(x);
     }

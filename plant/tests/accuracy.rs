@@ -62,6 +62,8 @@ fn quanser_2dsfj_matches_reference_to_1e9_over_4s() {
     println!("2DSFJ: max |q_l err| = {e_q:e}, max state err = {e_x:e}, final {s:?}");
     assert!(e_q <= 1e-9, "q_l error {e_q:e}");
     assert!(e_x <= 1e-8, "state error {e_x:e}");
+    // measured: a few 1e-15; guard against regressions with margin
+    assert!(e_q <= 1e-12 && e_x <= 1e-11, "regression: {e_q:e}, {e_x:e}");
     // the test is not trivial: the link moved (and the current limit clipped)
     assert!(s.q_l.abs() > 0.05);
 }
@@ -73,6 +75,8 @@ fn paper_table1_stiff_matches_reference_to_1e9_over_4s() {
     println!("Table 1: max |q_l err| = {e_q:e}, max state err = {e_x:e}, final {s:?}");
     assert!(e_q <= 1e-9, "q_l error {e_q:e}");
     assert!(e_x <= 1e-8, "state error {e_x:e}");
+    // measured: a few 1e-15; guard against regressions with margin
+    assert!(e_q <= 1e-12 && e_x <= 1e-11, "regression: {e_q:e}, {e_x:e}");
     assert!(s.q_l.abs() > 0.05);
 }
 
