@@ -1,0 +1,717 @@
+//! Instantiation, setters, FMU-state serialization, reset, panics and logging,
+//! through the exported C symbols.
+
+mod common;
+use common::*;
+use std::ffi::{CStr, CString, c_char};
+use std::ptr::{null, null_mut};
+
+use fmi_layer::abi::{CallbackFunctions, Component, FmuState};
+use fmi_layer::envelope::{FORMAT_VERSION, crc32};
+
+fmi_layer::export_fmi2!(common::Toy);
+
+fn cs(s: &str) -> CString {
+    CString::new(s).unwrap()
+}
+
+unsafe fn inst(cb: &CallbackFunctions, res: Option<&str>, logging: i32) -> Component {
+    let name = cs("toy");
+    let g = guid();
+    let res = res.map(cs);
+    unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            1,
+            g.as_ptr(),
+            res.as_ref().map_or(null(), |r| r.as_ptr()),
+            cb,
+            0,
+            logging,
+        )
+    }
+}
+
+unsafe fn initialized(sink: &Sink) -> Component {
+    unsafe {
+        let c = inst(&callbacks(sink), Some("file:///tmp/toy"), 0);
+        assert!(!c.is_null());
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        c
+    }
+}
+
+/// The serialized bytes of the instance's current state.
+unsafe fn blob(c: Component) -> Vec<u8> {
+    unsafe {
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut s), OK);
+        let mut n = 0;
+        assert_eq!(fmi2SerializedFMUstateSize(c, s, &mut n), OK);
+        let mut b = vec![0u8; n];
+        assert_eq!(fmi2SerializeFMUstate(c, s, b.as_mut_ptr().cast(), n), OK);
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        assert!(s.is_null());
+        b
+    }
+}
+
+unsafe fn get_r(c: Component, vr: u32) -> f64 {
+    let mut v = [f64::NAN];
+    assert_eq!(
+        unsafe { fmi2GetReal(c, [vr].as_ptr(), 1, v.as_mut_ptr()) },
+        OK
+    );
+    v[0]
+}
+
+unsafe fn step(c: Component, t: f64, u: f64) {
+    unsafe {
+        assert_eq!(fmi2SetReal(c, [U].as_ptr(), 1, [u].as_ptr()), OK);
+        assert_eq!(fmi2DoStep(c, t, 0.1, 1), OK);
+    }
+}
+
+// ------------------------------------------------------------------ instantiate
+
+#[test]
+fn instantiate_refusals() {
+    let sink = Sink::default();
+    let cb = callbacks(&sink);
+    let name = cs("toy");
+    let g = guid();
+    unsafe {
+        // GUID mismatch: both GUIDs in the message.
+        let other = cs("{00000000-0000-0000-0000-000000000000}");
+        assert!(fmi2Instantiate(name.as_ptr(), 1, other.as_ptr(), null(), &cb, 0, 0).is_null());
+        let m = sink.messages().join("\n");
+        assert!(m.contains("GUID mismatch"), "{m}");
+        assert!(m.contains("{00000000-0000-0000-0000-000000000000}"));
+        assert!(m.contains(g.to_str().unwrap()));
+        sink.clear();
+        // Model exchange, unknown types.
+        assert!(fmi2Instantiate(name.as_ptr(), 0, g.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(sink.has("fmi2ModelExchange"));
+        assert!(fmi2Instantiate(name.as_ptr(), 7, g.as_ptr(), null(), &cb, 0, 0).is_null());
+        // NULL callbacks struct; NULL memory callbacks.
+        assert!(fmi2Instantiate(name.as_ptr(), 1, g.as_ptr(), null(), null(), 0, 0).is_null());
+        let mut cb2 = cb;
+        cb2.allocate_memory = None;
+        sink.clear();
+        assert!(fmi2Instantiate(name.as_ptr(), 1, g.as_ptr(), null(), &cb2, 0, 0).is_null());
+        assert!(sink.has("allocateMemory"));
+        // NULL GUID / name.
+        assert!(fmi2Instantiate(name.as_ptr(), 1, null(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(null(), 1, g.as_ptr(), null(), &cb, 0, 0).is_null());
+        // The model's own failure, with its message.
+        sink.clear();
+        assert!(inst(&cb, Some("file:///tmp/fail"), 0).is_null());
+        assert!(sink.has("requested a failure"), "{:?}", sink.messages());
+        // Every refusal was an error record with the right category and "%s" format.
+        for r in sink.take() {
+            assert_eq!(
+                (r.status, r.category.as_str(), r.format.as_str()),
+                (ERROR, "logStatusError", "%s")
+            );
+        }
+    }
+}
+
+#[test]
+fn resource_location() {
+    let sink = Sink::default();
+    let cb = callbacks(&sink);
+    unsafe {
+        let c = inst(&cb, Some("file:/opt/my%20fmu/resources"), 0);
+        let mut s = [null()];
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2GetString(c, [RES].as_ptr(), 1, s.as_mut_ptr()), OK);
+        assert_eq!(CStr::from_ptr(s[0]).to_str(), Ok("/opt/my fmu/resources"));
+        fmi2FreeInstance(c);
+        // Unparseable: warning (logging on), model gets no path.
+        let c = inst(&cb, Some("http://example.com/x"), 1);
+        assert!(!c.is_null());
+        let rec = sink.take();
+        assert!(rec.iter().any(|r| r.status == WARNING
+            && r.category == "logStatusWarning"
+            && r.message.contains("unusable fmuResourceLocation")));
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2GetString(c, [RES].as_ptr(), 1, s.as_mut_ptr()), OK);
+        assert_eq!(CStr::from_ptr(s[0]).to_str(), Ok(""));
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn null_logger_is_fine() {
+    let sink = Sink::default();
+    let mut cb = callbacks(&sink);
+    cb.logger = None;
+    unsafe {
+        let c = inst(&cb, None, 1);
+        assert!(!c.is_null());
+        assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), ERROR); // logged nowhere, no crash
+        assert_eq!(fmi2SetReal(c, [99].as_ptr(), 1, [1.0].as_ptr()), ERROR);
+        fmi2FreeInstance(c);
+    }
+    assert!(sink.messages().is_empty());
+}
+
+// ------------------------------------------------------------------ setters
+
+#[test]
+fn non_finite_reals_refused_state_untouched() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        step(c, 0.0, 0.3);
+        let before = blob(c);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            sink.clear();
+            assert_eq!(
+                fmi2SetReal(c, [U, BIAS].as_ptr(), 2, [1.0, bad].as_ptr()),
+                ERROR
+            );
+            assert!(
+                sink.has("'bias'") && sink.has("not finite"),
+                "{:?}",
+                sink.messages()
+            );
+            assert_eq!(blob(c), before, "state changed by a refused call");
+        }
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn two_phase_and_causality_rules() {
+    let sink = Sink::default();
+    unsafe {
+        let c = inst(&callbacks(&sink), None, 0);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        let before = blob(c);
+        // The second element fails the model's check: the first must not be applied.
+        assert_eq!(
+            fmi2SetReal(c, [BIAS, K].as_ptr(), 2, [5.0, -1.0].as_ptr()),
+            ERROR
+        );
+        assert!(sink.has("k must be > 0"));
+        assert_eq!(blob(c), before);
+        assert_eq!(get_r(c, BIAS), 0.0);
+        assert_eq!(
+            fmi2SetInteger(c, [MODE, N_SUB].as_ptr(), 2, [3, 0].as_ptr()),
+            ERROR
+        );
+        assert_eq!(blob(c), before);
+        // Unknown vr, even after valid ones.
+        sink.clear();
+        assert_eq!(
+            fmi2SetReal(c, [BIAS, 77].as_ptr(), 2, [5.0, 1.0].as_ptr()),
+            ERROR
+        );
+        assert!(sink.has("unknown value reference 77"));
+        assert_eq!(blob(c), before);
+        let mut out = [123.0, 456.0];
+        assert_eq!(fmi2GetReal(c, [U, 77].as_ptr(), 2, out.as_mut_ptr()), ERROR);
+        assert_eq!(out, [123.0, 456.0], "refused get wrote output");
+        // Never settable.
+        for (vr, name) in [(Y, "'y'"), (X, "'x'"), (C, "'c'"), (KC, "'kc'")] {
+            sink.clear();
+            assert_eq!(
+                fmi2SetReal(c, [vr].as_ptr(), 1, [1.0].as_ptr()),
+                ERROR,
+                "{name}"
+            );
+            assert!(sink.has(name), "{:?}", sink.messages());
+        }
+        assert_eq!(
+            fmi2SetString(c, [RES].as_ptr(), 1, [cs("x").as_ptr()].as_ptr()),
+            ERROR
+        );
+        assert_eq!(blob(c), before);
+        // Fixed before exit: fine.
+        assert_eq!(fmi2SetReal(c, [K].as_ptr(), 1, [2.0].as_ptr()), OK);
+        assert_eq!(fmi2SetInteger(c, [N_SUB].as_ptr(), 1, [4].as_ptr()), OK);
+        assert_eq!(
+            fmi2SetString(c, [LABEL].as_ptr(), 1, [cs("lbl").as_ptr()].as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        // In StepComplete: fixed refused, tunable and inputs fine.
+        sink.clear();
+        assert_eq!(fmi2SetReal(c, [K].as_ptr(), 1, [3.0].as_ptr()), ERROR);
+        assert!(sink.has("fixed parameter") && sink.has("StepComplete"));
+        assert_eq!(
+            fmi2SetString(c, [LABEL].as_ptr(), 1, [cs("z").as_ptr()].as_ptr()),
+            ERROR
+        );
+        assert_eq!(fmi2SetInteger(c, [N_SUB].as_ptr(), 1, [2].as_ptr()), ERROR);
+        assert_eq!(
+            fmi2SetReal(c, [BIAS, U].as_ptr(), 2, [0.5, 1.0].as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2SetBoolean(c, [ENABLE].as_ptr(), 1, [0].as_ptr()), OK);
+        assert_eq!(
+            fmi2SetString(c, [TAG].as_ptr(), 1, [cs("tg").as_ptr()].as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2SetInteger(c, [MODE].as_ptr(), 1, [5].as_ptr()), OK);
+        let (mut i, mut b, mut s) = ([0], [9], [null()]);
+        assert_eq!(fmi2GetInteger(c, [N_SUB].as_ptr(), 1, i.as_mut_ptr()), OK);
+        assert_eq!(i, [4]);
+        assert_eq!(fmi2GetBoolean(c, [ENABLE].as_ptr(), 1, b.as_mut_ptr()), OK);
+        assert_eq!(b, [0]);
+        assert_eq!(fmi2GetString(c, [LABEL].as_ptr(), 1, s.as_mut_ptr()), OK);
+        assert_eq!(CStr::from_ptr(s[0]).to_str(), Ok("lbl"));
+        assert_eq!(get_r(c, KC), 4.0);
+        // NULL element of a string array.
+        assert_eq!(
+            fmi2SetString(c, [TAG].as_ptr(), 1, [null()].as_ptr()),
+            ERROR
+        );
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn null_arrays() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        assert_eq!(fmi2SetReal(c, null(), 1, [1.0].as_ptr()), ERROR);
+        assert!(sink.has("fmi2SetReal: vr[] is NULL"));
+        assert_eq!(fmi2SetReal(c, [U].as_ptr(), 1, null()), ERROR);
+        assert!(sink.has("fmi2SetReal: value[] is NULL"));
+        assert_eq!(fmi2GetReal(c, [Y].as_ptr(), 1, null_mut()), ERROR);
+        assert_eq!(fmi2GetInteger(c, null(), 2, null_mut()), ERROR);
+        assert_eq!(fmi2SetString(c, [TAG].as_ptr(), 1, null()), ERROR);
+        assert_eq!(fmi2GetString(c, [TAG].as_ptr(), 1, null_mut()), ERROR);
+        // nvr == 0 never dereferences.
+        assert_eq!(fmi2SetReal(c, null(), 0, null()), OK);
+        assert_eq!(fmi2GetReal(c, null(), 0, null_mut()), OK);
+        assert_eq!(fmi2SetString(c, null(), 0, null()), OK);
+        assert_eq!(fmi2GetFMUstate(c, null_mut()), ERROR);
+        assert_eq!(fmi2SetFMUstate(c, null_mut()), ERROR);
+        assert_eq!(fmi2FreeFMUstate(c, null_mut()), ERROR);
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        assert_eq!(fmi2SerializedFMUstateSize(c, null_mut(), &mut 0), ERROR);
+        assert_eq!(fmi2DeSerializeFMUstate(c, null(), 10, &mut s), ERROR);
+        assert!(s.is_null());
+        fmi2FreeInstance(c);
+    }
+}
+
+// ------------------------------------------------------------------ lifecycle
+
+#[test]
+fn do_step_arguments_and_failures() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        for (t, h) in [
+            (0.0, 0.0),
+            (0.0, -0.1),
+            (0.0, f64::NAN),
+            (f64::INFINITY, 0.1),
+            (0.0, f64::INFINITY),
+        ] {
+            assert_eq!(fmi2DoStep(c, t, h, 1), ERROR, "t={t} h={h}");
+        }
+        assert!(sink.has("communicationStepSize"));
+        // Argument errors leave the instance usable.
+        step(c, 0.0, 1.0);
+        // A model error: state Error, message logged, getters still allowed, reset recovers.
+        sink.clear();
+        assert_eq!(fmi2SetReal(c, [U].as_ptr(), 1, [U_FAIL].as_ptr()), OK);
+        assert_eq!(fmi2DoStep(c, 0.1, 0.1, 1), ERROR);
+        assert!(sink.has("toy model asked to fail"));
+        assert!(get_r(c, Y).is_finite());
+        assert_eq!(fmi2DoStep(c, 0.1, 0.1, 1), ERROR);
+        assert!(sink.has("called in state Error"));
+        assert_eq!(fmi2Reset(c), OK);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn failed_exit_initialization_is_rolled_back() {
+    let sink = Sink::default();
+    unsafe {
+        let c = inst(&callbacks(&sink), None, 0);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 1.0, 1, 0.5), ERROR); // stop < start
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, f64::NAN, 0, 0.0), ERROR);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(
+            fmi2SetString(c, [LABEL].as_ptr(), 1, [cs("bad").as_ptr()].as_ptr()),
+            OK
+        );
+        let before = blob(c);
+        assert_eq!(fmi2ExitInitializationMode(c), ERROR);
+        assert!(sink.has("label 'bad' is refused"));
+        assert_eq!(blob(c), before);
+        // Still in InitializationMode: fix and retry.
+        assert_eq!(
+            fmi2SetString(c, [LABEL].as_ptr(), 1, [cs("good").as_ptr()].as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn reset_returns_to_fresh() {
+    let sink = Sink::default();
+    unsafe {
+        let fresh = inst(&callbacks(&sink), Some("file:///tmp/toy"), 0);
+        let fresh_blob = blob(fresh);
+        let c = initialized(&sink);
+        assert_ne!(blob(c), fresh_blob, "initialized differs from fresh");
+        for k in 0..5 {
+            step(c, f64::from(k) * 0.1, 2.0);
+        }
+        assert_eq!(fmi2SetReal(c, [BIAS].as_ptr(), 1, [1.5].as_ptr()), OK);
+        assert_ne!(blob(c), fresh_blob);
+        assert_eq!(fmi2Reset(c), OK);
+        assert_eq!(blob(c), fresh_blob);
+        // And usable from scratch again: fixed parameters settable.
+        assert_eq!(fmi2SetReal(c, [K].as_ptr(), 1, [3.0].as_ptr()), OK);
+        fmi2FreeInstance(c);
+        fmi2FreeInstance(fresh);
+    }
+}
+
+#[test]
+fn two_interleaved_instances_are_independent() {
+    let sink = Sink::default();
+    unsafe {
+        let a = initialized(&sink);
+        let b = initialized(&sink);
+        let solo = initialized(&sink);
+        for k in 0..20 {
+            let t = f64::from(k) * 0.1;
+            step(a, t, 1.0);
+            step(b, t, -3.0);
+            step(solo, t, 1.0);
+        }
+        assert_eq!(get_r(a, Y).to_bits(), get_r(solo, Y).to_bits());
+        assert!((get_r(a, Y) - 2.0).abs() < 1e-12);
+        assert!((get_r(b, Y) + 6.0).abs() < 1e-12);
+        // States are tied to their instance.
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(a, &mut s), OK);
+        sink.clear();
+        assert_eq!(fmi2SetFMUstate(b, s), ERROR);
+        assert!(sink.has("another instance"));
+        assert_eq!(fmi2FreeFMUstate(b, &mut s), ERROR);
+        assert_eq!(fmi2FreeFMUstate(a, &mut s), OK);
+        for c in [a, b, solo] {
+            fmi2FreeInstance(c);
+        }
+    }
+}
+
+// ------------------------------------------------------------------ FMU state
+
+#[test]
+fn get_set_fmu_state_round_trip() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        step(c, 0.0, 1.0);
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut s), OK);
+        let saved = blob(c);
+        let y = get_r(c, Y);
+        step(c, 0.1, 5.0);
+        assert_ne!(get_r(c, Y), y);
+        assert_eq!(fmi2SetFMUstate(c, s), OK);
+        assert_eq!(get_r(c, Y).to_bits(), y.to_bits());
+        assert_eq!(blob(c), saved);
+        // Overwrite an existing state in place.
+        step(c, 0.1, 5.0);
+        let s_before = s;
+        assert_eq!(fmi2GetFMUstate(c, &mut s), OK);
+        assert_eq!(s, s_before);
+        let later = blob(c);
+        assert_eq!(fmi2SetFMUstate(c, s), OK);
+        assert_eq!(blob(c), later);
+        // The FMI state is part of it: a state taken in StepComplete brings a
+        // terminated instance back to StepComplete.
+        assert_eq!(fmi2Terminate(c), OK);
+        assert_eq!(fmi2DoStep(c, 0.2, 0.1, 1), ERROR);
+        assert_eq!(fmi2SetFMUstate(c, s), OK);
+        assert_eq!(fmi2DoStep(c, 0.2, 0.1, 1), OK);
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        assert!(s.is_null());
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn serialize_round_trip_is_bit_exact() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        // Values with awkward bit patterns.
+        assert_eq!(fmi2SetReal(c, [BIAS].as_ptr(), 1, [-0.0].as_ptr()), OK);
+        step(c, 0.0, 1e-310); // subnormal
+        step(c, 0.1, 1.0 / 3.0);
+        let b1 = blob(c);
+        let y = get_r(c, Y);
+        step(c, 0.2, 7.0);
+        let mut s: FmuState = null_mut();
+        assert_eq!(
+            fmi2DeSerializeFMUstate(c, b1.as_ptr().cast(), b1.len(), &mut s),
+            OK
+        );
+        assert!(!s.is_null());
+        assert_eq!(fmi2SetFMUstate(c, s), OK);
+        assert_eq!(get_r(c, Y).to_bits(), y.to_bits());
+        assert_eq!(get_r(c, BIAS).to_bits(), (-0.0f64).to_bits());
+        assert_eq!(blob(c), b1);
+        // Deserialize into an existing state.
+        assert_eq!(
+            fmi2DeSerializeFMUstate(c, b1.as_ptr().cast(), b1.len(), &mut s),
+            OK
+        );
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        // Serialize with the wrong size.
+        assert_eq!(fmi2GetFMUstate(c, &mut s), OK);
+        let mut buf = vec![0 as c_char; b1.len() + 1];
+        assert_eq!(
+            fmi2SerializeFMUstate(c, s, buf.as_mut_ptr(), b1.len() + 1),
+            ERROR
+        );
+        assert_eq!(
+            fmi2SerializeFMUstate(c, s, buf.as_mut_ptr(), b1.len() - 1),
+            ERROR
+        );
+        assert!(sink.has("fmi2SerializedFMUstateSize"));
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        fmi2FreeInstance(c);
+    }
+}
+
+fn with_crc(mut body: Vec<u8>) -> Vec<u8> {
+    let n = body.len() - 4;
+    body.truncate(n);
+    let crc = crc32(&body);
+    body.extend_from_slice(&crc.to_le_bytes());
+    body
+}
+
+#[test]
+fn bad_blobs_are_refused_and_nothing_allocated() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        step(c, 0.0, 1.0);
+        let good = blob(c);
+        let before = good.clone();
+        let try_blob = |b: &[u8]| -> (i32, Vec<String>) {
+            sink.clear();
+            let mut s: FmuState = null_mut();
+            let r = fmi2DeSerializeFMUstate(c, b.as_ptr().cast(), b.len(), &mut s);
+            assert!(s.is_null() || r == OK, "allocated on failure");
+            if !s.is_null() {
+                assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+            }
+            (r, sink.messages())
+        };
+        assert_eq!(try_blob(&good).0, OK);
+        // Truncated at every length.
+        for n in 0..good.len() {
+            let (r, m) = try_blob(&good[..n]);
+            assert_eq!(r, ERROR, "truncated to {n}");
+            assert!(
+                m.iter().any(|m| m.contains("fmi2DeSerializeFMUstate")),
+                "{m:?}"
+            );
+        }
+        let (_, m) = try_blob(&good[..good.len() - 1]);
+        assert!(m[0].contains("truncated"), "{m:?}");
+        // Trailing byte.
+        let mut long = good.clone();
+        long.push(0);
+        assert_eq!(try_blob(&long).0, ERROR);
+        // Every byte flipped (all bits), and every single bit of the payload region.
+        for i in 0..good.len() {
+            let mut b = good.clone();
+            b[i] ^= 0xff;
+            assert_eq!(try_blob(&b).0, ERROR, "byte {i} flipped");
+            for bit in 0..8 {
+                let mut b = good.clone();
+                b[i] ^= 1 << bit;
+                assert_eq!(try_blob(&b).0, ERROR, "byte {i} bit {bit}");
+            }
+        }
+        let mut b = good.clone();
+        let last = b.len() - 10;
+        b[last] ^= 1;
+        assert!(try_blob(&b).1[0].contains("checksum"));
+        // Bad magic.
+        let mut b = good.clone();
+        b[0] = b'X';
+        assert!(try_blob(&b).1[0].contains("magic"));
+        // Wrong version, with a valid checksum.
+        let mut b = good.clone();
+        b[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+        let (r, m) = try_blob(&with_crc(b));
+        assert_eq!(r, ERROR);
+        assert!(m[0].contains("version 2"), "{m:?}");
+        // Wrong GUID (same length), valid checksum.
+        let mut b = good.clone();
+        b[17] = if b[17] == b'0' { b'1' } else { b'0' };
+        let (r, m) = try_blob(&with_crc(b));
+        assert_eq!(r, ERROR);
+        assert!(m[0].contains("GUID"), "{m:?}");
+        // Invalid FMI state code, valid checksum.
+        let glen = u32::from_le_bytes(good[12..16].try_into().unwrap()) as usize;
+        let mut b = good.clone();
+        b[24 + glen] = 9;
+        assert!(try_blob(&with_crc(b)).1[0].contains("state code"));
+        // A payload the model refuses (boolean byte 2), valid checksum.
+        let mut b = good.clone();
+        let enable_at = 24 + glen + 18 + 5 * 8 + 4 + 4;
+        assert!(good[enable_at] <= 1);
+        b[enable_at] = 2;
+        let (r, m) = try_blob(&with_crc(b));
+        assert_eq!(r, ERROR);
+        assert!(m[0].contains("model refused"), "{m:?}");
+        // Deserializing garbage into an existing state leaves it intact.
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut s), OK);
+        assert_eq!(
+            fmi2DeSerializeFMUstate(c, good.as_ptr().cast(), 10, &mut s),
+            ERROR
+        );
+        assert_eq!(fmi2SetFMUstate(c, s), OK);
+        assert_eq!(fmi2FreeFMUstate(c, &mut s), OK);
+        assert_eq!(blob(c), before);
+        fmi2FreeInstance(c);
+    }
+}
+
+// ------------------------------------------------------------------ panics
+
+#[test]
+fn panic_in_model_is_fatal_not_abort() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        let other = initialized(&sink);
+        assert_eq!(fmi2SetReal(c, [U].as_ptr(), 1, [U_PANIC].as_ptr()), OK);
+        sink.clear();
+        assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), FATAL);
+        let rec = sink.take();
+        assert!(
+            rec.iter().any(|r| r.status == FATAL
+                && r.category == "logStatusFatal"
+                && r.message.contains("fmi2DoStep")
+                && r.message.contains("toy model asked to panic")),
+            "{rec:?}"
+        );
+        // Unusable from now on, but freeable; the other instance is unaffected.
+        let mut y = [0.0];
+        assert_eq!(fmi2GetReal(c, [Y].as_ptr(), 1, y.as_mut_ptr()), ERROR);
+        assert_eq!(fmi2Reset(c), ERROR);
+        assert!(sink.has("called in state Fatal"));
+        step(other, 0.0, 1.0);
+        fmi2FreeInstance(c);
+        fmi2FreeInstance(other);
+    }
+}
+
+// ------------------------------------------------------------------ logging
+
+#[test]
+fn debug_logging_categories() {
+    let sink = Sink::default();
+    unsafe {
+        let c = initialized(&sink);
+        let events = |sink: &Sink| {
+            sink.take()
+                .iter()
+                .filter(|r| r.category == "logEvents")
+                .count()
+        };
+        sink.clear();
+        step(c, 0.0, 1.0);
+        assert_eq!(events(&sink), 0, "logging is off");
+        let cat = cs("logEvents");
+        assert_eq!(fmi2SetDebugLogging(c, 1, 1, [cat.as_ptr()].as_ptr()), OK);
+        step(c, 0.1, 1.0);
+        let rec = sink.take();
+        assert!(rec.iter().any(|r| r.category == "logEvents"
+            && r.status == OK
+            && r.message == "step"
+            && r.instance == "toy"));
+        assert_eq!(fmi2SetDebugLogging(c, 0, 1, [cat.as_ptr()].as_ptr()), OK);
+        step(c, 0.2, 1.0);
+        assert_eq!(events(&sink), 0);
+        // logAll enables everything.
+        let all = cs("logAll");
+        assert_eq!(fmi2SetDebugLogging(c, 1, 1, [all.as_ptr()].as_ptr()), OK);
+        step(c, 0.3, 1.0);
+        assert_eq!(events(&sink), 1);
+        // nCategories = 0: all on / all off.
+        assert_eq!(fmi2SetDebugLogging(c, 0, 0, null()), OK);
+        step(c, 0.4, 1.0);
+        assert_eq!(events(&sink), 0);
+        assert_eq!(fmi2SetDebugLogging(c, 1, 0, null()), OK);
+        step(c, 0.5, 1.0);
+        assert_eq!(events(&sink), 1);
+        // An unknown category: error naming it, nothing changed (still all on).
+        let bad = cs("logNope");
+        assert_eq!(
+            fmi2SetDebugLogging(c, 0, 2, [cat.as_ptr(), bad.as_ptr()].as_ptr()),
+            ERROR
+        );
+        assert!(sink.has("unknown log category 'logNope'"));
+        sink.clear();
+        step(c, 0.6, 1.0);
+        assert_eq!(events(&sink), 1);
+        assert_eq!(fmi2SetDebugLogging(c, 1, 1, null()), ERROR);
+        fmi2FreeInstance(c);
+
+        // Warnings only with logStatusWarning: the model warns in exitInitialization when bias != 0.
+        let run = |cats: &[&str]| -> Vec<Record> {
+            let c = inst(&callbacks(&sink), None, 0);
+            let cats: Vec<CString> = cats.iter().map(|s| cs(s)).collect();
+            let ptrs: Vec<*const c_char> = cats.iter().map(|s| s.as_ptr()).collect();
+            assert_eq!(fmi2SetDebugLogging(c, 1, ptrs.len(), ptrs.as_ptr()), OK);
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2SetReal(c, [BIAS].as_ptr(), 1, [1.0].as_ptr()), OK);
+            assert_eq!(fmi2ExitInitializationMode(c), OK);
+            assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), OK);
+            fmi2FreeInstance(c);
+            sink.take()
+        };
+        sink.clear();
+        let r = run(&["logStatusWarning"]);
+        assert!(
+            r.iter()
+                .any(|r| r.status == WARNING && r.message == "bias is not zero")
+        );
+        assert!(!r.iter().any(|r| r.category == "logEvents"));
+        let r = run(&["logEvents"]);
+        assert!(!r.iter().any(|r| r.status == WARNING));
+        assert!(r.iter().any(|r| r.category == "logEvents"));
+        // Errors are logged with logging off.
+        let c = inst(&callbacks(&sink), None, 0);
+        sink.clear();
+        assert_eq!(fmi2Terminate(c), ERROR);
+        assert!(sink.has("fmi2Terminate: illegal call sequence: called in state Instantiated"));
+        fmi2FreeInstance(c);
+    }
+}
