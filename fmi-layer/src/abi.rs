@@ -167,7 +167,7 @@ impl<M: Model> StateHandle<M> {
 /// `c` is NULL or a pointer returned by `instantiate::<M>` and not yet freed
 /// (anything else is detected only on a best-effort basis, see the module docs).
 unsafe fn handle<'a, M: Model>(c: Component) -> Option<&'a mut Handle<M>> {
-    if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Handle<M>>()) {
+    if c.is_null() || !c.cast::<Handle<M>>().is_aligned() {
         return None;
     }
     let h = c.cast::<Handle<M>>();
@@ -602,7 +602,7 @@ unsafe fn state_handle<'a, M: Model>(
     if s.is_null() {
         return Err(inst.fail(func, "FMUstate is NULL"));
     }
-    if !(s as usize).is_multiple_of(std::mem::align_of::<StateHandle<M>>()) {
+    if !s.cast::<StateHandle<M>>().is_aligned() {
         return Err(inst.fail(func, "FMUstate is not an FMU state of this model"));
     }
     let p = s.cast::<StateHandle<M>>();

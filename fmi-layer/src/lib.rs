@@ -16,6 +16,8 @@
 //! - [`logger`]: log category names;
 //! - [`uri`]: `fmuResourceLocation` parsing.
 
+#![warn(missing_docs)]
+
 pub mod abi;
 pub mod bytes;
 pub mod description;

@@ -102,38 +102,68 @@ const T: u8 = FmiState::Terminated.bit();
 /// Every instance function of the FMI 2.0 co-simulation API
 /// (`fmi2GetTypesPlatform`, `fmi2GetVersion` and `fmi2Instantiate` have no instance).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)]
 pub enum Func {
+    /// `fmi2SetDebugLogging`.
     SetDebugLogging,
+    /// `fmi2FreeInstance`.
     FreeInstance,
+    /// `fmi2SetupExperiment`.
     SetupExperiment,
+    /// `fmi2EnterInitializationMode`.
     EnterInitializationMode,
+    /// `fmi2ExitInitializationMode`.
     ExitInitializationMode,
+    /// `fmi2Terminate`.
     Terminate,
+    /// `fmi2Reset`.
     Reset,
+    /// `fmi2GetReal`.
     GetReal,
+    /// `fmi2GetInteger`.
     GetInteger,
+    /// `fmi2GetBoolean`.
     GetBoolean,
+    /// `fmi2GetString`.
     GetString,
+    /// `fmi2SetReal`.
     SetReal,
+    /// `fmi2SetInteger`.
     SetInteger,
+    /// `fmi2SetBoolean`.
     SetBoolean,
+    /// `fmi2SetString`.
     SetString,
+    /// `fmi2GetFMUstate`.
     GetFMUstate,
+    /// `fmi2SetFMUstate`.
     SetFMUstate,
+    /// `fmi2FreeFMUstate`.
     FreeFMUstate,
+    /// `fmi2SerializedFMUstateSize`.
     SerializedFMUstateSize,
+    /// `fmi2SerializeFMUstate`.
     SerializeFMUstate,
+    /// `fmi2DeSerializeFMUstate`.
     DeSerializeFMUstate,
+    /// `fmi2GetDirectionalDerivative`.
     GetDirectionalDerivative,
+    /// `fmi2SetRealInputDerivatives`.
     SetRealInputDerivatives,
+    /// `fmi2GetRealOutputDerivatives`.
     GetRealOutputDerivatives,
+    /// `fmi2DoStep`.
     DoStep,
+    /// `fmi2CancelStep`.
     CancelStep,
+    /// `fmi2GetStatus`.
     GetStatus,
+    /// `fmi2GetRealStatus`.
     GetRealStatus,
+    /// `fmi2GetIntegerStatus`.
     GetIntegerStatus,
+    /// `fmi2GetBooleanStatus`.
     GetBooleanStatus,
+    /// `fmi2GetStringStatus`.
     GetStringStatus,
 }
 
