@@ -1,0 +1,273 @@
+//! The runtime controller: plain data, fixed-size arrays, no heap, no panic.
+//!
+//! One sample period, in predictor form (engineering notes, section 3):
+//!
+//! 1. at sample `t_k`, [`Controller::control`] computes
+//!    `u_k = sat(M x_hat + N u_m - (B^T B)^-1 k sigma_hat - e_hat_1)` (eq. 45, 46) from the
+//!    estimate built from samples up to `t_(k-1)` and the current `u_m(t_k)`; it never
+//!    reads `y(t_k)`, so the loop through the plant has no algebraic loop;
+//! 2. [`Controller::update`] consumes `y(t_k)` and the *applied* (saturated) `u_k`:
+//!    `w_(k+1) = F w_k + G_u u_k + G_y y_k` (the observer, eq. 27 and 68 discretized),
+//!    `z_hat_(k+1) = z_hat_k - T_s B^T (A_m (x_hat_k + x_hat_(k+1)) / 2 + B_m u_m)` (eq. 44,
+//!    trapezoidal), and the controller's own reference model
+//!    `x_m,(k+1) = Phi_m x_m,k + Gamma_m u_m` (eq. 8, exact ZOH).
+//!
+//! `sigma_hat = B^T x_hat + z_hat` (eq. 43), with `z_hat(0) = -B^T x_hat(0)`.
+
+use crate::design::{Design, MAX_M, MAX_N, MAX_P, MAX_R};
+
+/// Largest augmented dimension `n + m r`.
+pub const MAX_AUG: usize = MAX_N + MAX_M * MAX_R;
+
+/// The fixed gains of a design, copied into plain arrays (row-major).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// States.
+    pub n: usize,
+    /// Inputs.
+    pub m: usize,
+    /// Outputs.
+    pub p: usize,
+    /// Filter order.
+    pub r: usize,
+    /// Augmented dimension `n + m r`.
+    pub dim: usize,
+    /// Sample period (s).
+    pub ts: f64,
+    /// Observer transition `F` (dim x dim).
+    pub f: [f64; MAX_AUG * MAX_AUG],
+    /// Observer input matrix `G_u` (dim x m).
+    pub g_u: [f64; MAX_AUG * MAX_M],
+    /// Observer output-injection matrix `G_y` (dim x p).
+    pub g_y: [f64; MAX_AUG * MAX_P],
+    /// `M` (m x n).
+    pub m_gain: [f64; MAX_M * MAX_N],
+    /// `N` (m x m).
+    pub n_gain: [f64; MAX_M * MAX_M],
+    /// `(B^T B)^-1 k` (m x m).
+    pub k_sigma: [f64; MAX_M * MAX_M],
+    /// `B^T` (m x n).
+    pub bt: [f64; MAX_M * MAX_N],
+    /// `B^T A_m` (m x n).
+    pub bt_am: [f64; MAX_M * MAX_N],
+    /// `B^T B_m` (m x m).
+    pub bt_bm: [f64; MAX_M * MAX_M],
+    /// Reference model `Phi_m` (n x n).
+    pub phi_m: [f64; MAX_N * MAX_N],
+    /// Reference model `Gamma_m` (n x m).
+    pub gamma_m: [f64; MAX_N * MAX_M],
+    /// Output matrix `C` (p x n), for `y_m = C x_m`.
+    pub c: [f64; MAX_P * MAX_N],
+    /// Saturation lower bounds.
+    pub u_min: [f64; MAX_M],
+    /// Saturation upper bounds.
+    pub u_max: [f64; MAX_M],
+}
+
+/// The dynamic state of the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State {
+    /// Augmented estimate `w_hat = [x_hat; e_hat_1; ...; e_hat_r]`.
+    pub w: [f64; MAX_AUG],
+    /// Sliding-surface auxiliary `z_hat` (eq. 44).
+    pub z_hat: [f64; MAX_M],
+    /// Reference-model state `x_m`.
+    pub x_m: [f64; MAX_N],
+}
+
+/// A designed controller: gains plus state, all plain data (`Copy`), so it can be
+/// saved and restored bit-exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Controller {
+    /// Fixed gains.
+    pub gains: Gains,
+    /// Dynamic state.
+    pub state: State,
+    /// Initial state, for [`Controller::reset`].
+    pub initial: State,
+}
+
+fn copy_into<const L: usize>(dst: &mut [f64; L], m: &nalgebra::DMatrix<f64>) {
+    let cols = m.ncols();
+    for i in 0..m.nrows() {
+        for j in 0..cols {
+            dst[i * cols + j] = m[(i, j)];
+        }
+    }
+}
+
+impl Controller {
+    /// Copy a design into the runtime representation and set the initial state:
+    /// `x_hat(0)` from the spec, `e_hat(0) = 0`, `z_hat(0) = -B^T x_hat(0)`, `x_m(0) = 0`.
+    pub fn new(d: &Design) -> Self {
+        let s = &d.spec;
+        let (n, m, p) = (s.plant.n(), s.plant.m(), s.plant.p());
+        let dim = d.f.nrows();
+        let mut g = Gains {
+            n,
+            m,
+            p,
+            r: s.filter_order,
+            dim,
+            ts: s.sample_period,
+            f: [0.0; MAX_AUG * MAX_AUG],
+            g_u: [0.0; MAX_AUG * MAX_M],
+            g_y: [0.0; MAX_AUG * MAX_P],
+            m_gain: [0.0; MAX_M * MAX_N],
+            n_gain: [0.0; MAX_M * MAX_M],
+            k_sigma: [0.0; MAX_M * MAX_M],
+            bt: [0.0; MAX_M * MAX_N],
+            bt_am: [0.0; MAX_M * MAX_N],
+            bt_bm: [0.0; MAX_M * MAX_M],
+            phi_m: [0.0; MAX_N * MAX_N],
+            gamma_m: [0.0; MAX_N * MAX_M],
+            c: [0.0; MAX_P * MAX_N],
+            u_min: [0.0; MAX_M],
+            u_max: [0.0; MAX_M],
+        };
+        copy_into(&mut g.f, &d.f);
+        copy_into(&mut g.g_u, &d.g_u);
+        copy_into(&mut g.g_y, &d.g_y);
+        copy_into(&mut g.m_gain, &d.m_gain);
+        copy_into(&mut g.n_gain, &d.n_gain);
+        copy_into(&mut g.k_sigma, &d.k_sigma);
+        copy_into(&mut g.bt, &s.plant.b.transpose());
+        copy_into(&mut g.bt_am, &d.bt_am);
+        copy_into(&mut g.bt_bm, &d.bt_bm);
+        copy_into(&mut g.phi_m, &d.phi_m);
+        copy_into(&mut g.gamma_m, &d.gamma_m);
+        copy_into(&mut g.c, &s.plant.c);
+        g.u_min[..m].copy_from_slice(&s.u_min);
+        g.u_max[..m].copy_from_slice(&s.u_max);
+        let mut st = State {
+            w: [0.0; MAX_AUG],
+            z_hat: [0.0; MAX_M],
+            x_m: [0.0; MAX_N],
+        };
+        st.w[..n].copy_from_slice(&s.x_hat_0);
+        for i in 0..m {
+            st.z_hat[i] = -(0..n).map(|j| g.bt[i * n + j] * s.x_hat_0[j]).sum::<f64>();
+        }
+        Controller {
+            gains: g,
+            state: st,
+            initial: st,
+        }
+    }
+
+    /// Back to the initial state (gains unchanged).
+    pub fn reset(&mut self) {
+        self.state = self.initial;
+    }
+
+    /// The sliding variable `sigma_hat = B^T x_hat + z_hat` (eq. 43).
+    pub fn sigma(&self) -> [f64; MAX_M] {
+        let g = &self.gains;
+        let mut s = [0.0; MAX_M];
+        for (i, si) in s.iter_mut().enumerate().take(g.m) {
+            let mut acc = self.state.z_hat[i];
+            for j in 0..g.n {
+                acc += g.bt[i * g.n + j] * self.state.w[j];
+            }
+            *si = acc;
+        }
+        s
+    }
+
+    /// The control of eq. 13, 45, 46 for the current estimate and reference input,
+    /// saturated to `[u_min, u_max]`. Returns `(applied, unsaturated)`.
+    /// An unsaturated value of NaN (a diverged state) is applied as 0 clamped into the range.
+    pub fn control(&self, u_m: &[f64]) -> ([f64; MAX_M], [f64; MAX_M]) {
+        let g = &self.gains;
+        let (n, m) = (g.n, g.m);
+        let sigma = self.sigma();
+        let mut applied = [0.0; MAX_M];
+        let mut raw = [0.0; MAX_M];
+        for i in 0..m {
+            let mut u = 0.0;
+            for j in 0..n {
+                u += g.m_gain[i * n + j] * self.state.w[j];
+            }
+            for j in 0..m {
+                u += g.n_gain[i * m + j] * u_m[j] - g.k_sigma[i * m + j] * sigma[j];
+            }
+            if g.r > 0 {
+                u -= self.state.w[n + i];
+            }
+            raw[i] = u;
+            applied[i] = if u.is_nan() {
+                0.0_f64.clamp(g.u_min[i], g.u_max[i])
+            } else {
+                u.clamp(g.u_min[i], g.u_max[i])
+            };
+        }
+        (applied, raw)
+    }
+
+    /// Advance one sample period with the measured `y(t_k)`, the applied `u_k` and the
+    /// reference input `u_m(t_k)` held over the period.
+    pub fn update(&mut self, y: &[f64], u: &[f64], u_m: &[f64]) {
+        let g = &self.gains;
+        let (n, m, p, dim) = (g.n, g.m, g.p, g.dim);
+        let old = self.state;
+        let st = &mut self.state;
+        for i in 0..dim {
+            let mut acc = 0.0;
+            let row = &g.f[i * dim..i * dim + dim];
+            for j in 0..dim {
+                acc += row[j] * old.w[j];
+            }
+            for j in 0..m {
+                acc += g.g_u[i * m + j] * u[j];
+            }
+            for j in 0..p {
+                acc += g.g_y[i * p + j] * y[j];
+            }
+            st.w[i] = acc;
+        }
+        for i in 0..m {
+            let mut acc = 0.0;
+            for j in 0..n {
+                acc += g.bt_am[i * n + j] * 0.5 * (old.w[j] + st.w[j]);
+            }
+            for j in 0..m {
+                acc += g.bt_bm[i * m + j] * u_m[j];
+            }
+            st.z_hat[i] = old.z_hat[i] - g.ts * acc;
+        }
+        for i in 0..n {
+            let mut acc = 0.0;
+            for j in 0..n {
+                acc += g.phi_m[i * n + j] * old.x_m[j];
+            }
+            for j in 0..m {
+                acc += g.gamma_m[i * m + j] * u_m[j];
+            }
+            st.x_m[i] = acc;
+        }
+    }
+
+    /// The reference-model output `y_m = C x_m`.
+    pub fn y_m(&self) -> [f64; MAX_P] {
+        let g = &self.gains;
+        let mut out = [0.0; MAX_P];
+        for (i, o) in out.iter_mut().enumerate().take(g.p) {
+            *o = (0..g.n).map(|j| g.c[i * g.n + j] * self.state.x_m[j]).sum();
+        }
+        out
+    }
+
+    /// The state estimate `x_hat`.
+    pub fn x_hat(&self) -> &[f64] {
+        &self.state.w[..self.gains.n]
+    }
+
+    /// The perturbation estimate `e_hat_j` for input `i` (0-based), `j = 1..=r`; 0 beyond `r`.
+    pub fn e_hat(&self, i: usize, j: usize) -> f64 {
+        let g = &self.gains;
+        if j == 0 || j > g.r || i >= g.m {
+            return 0.0;
+        }
+        self.state.w[g.n + (j - 1) * g.m + i]
+    }
+}
