@@ -171,26 +171,110 @@ pub fn description() -> ModelDescription {
         )
     };
     let variables = vec![
-        inp("u", vr::U, "Current command; limited to +/- u_max (u_max = 0: no limit)"),
-        inp("d", vr::D, "Input disturbance current, added after the current limit"),
-        out("y", vr::Y, "Link angle as the encoder reports it: floor(q_l/delta)*delta, delta = 2 pi/encoder_counts (q_l itself when encoder_counts = 0)", "rad"),
+        inp(
+            "u",
+            vr::U,
+            "Current command; limited to +/- u_max (u_max = 0: no limit)",
+        ),
+        inp(
+            "d",
+            vr::D,
+            "Input disturbance current, added after the current limit",
+        ),
+        out(
+            "y",
+            vr::Y,
+            "Link angle as the encoder reports it: floor(q_l/delta)*delta, delta = 2 pi/encoder_counts (q_l itself when encoder_counts = 0)",
+            "rad",
+        ),
         out("q_l", vr::Q_L, "Link angle (true state)", "rad"),
         out("dq_l", vr::DQ_L, "Link velocity (true state)", "rad/s"),
-        out("q_m", vr::Q_M, "Motor angle at the joint side (true state)", "rad"),
-        out("dq_m", vr::DQ_M, "Motor velocity at the joint side (true state)", "rad/s"),
+        out(
+            "q_m",
+            vr::Q_M,
+            "Motor angle at the joint side (true state)",
+            "rad",
+        ),
+        out(
+            "dq_m",
+            vr::DQ_M,
+            "Motor velocity at the joint side (true state)",
+            "rad/s",
+        ),
         out("z[1]", vr::Z1, "Exact y = q_l (unquantized)", "rad"),
         out("z[2]", vr::Z2, "Exact y'", "rad/s"),
         out("z[3]", vr::Z3, "Exact y''", "rad/s2"),
         out("z[4]", vr::Z4, "Exact y'''", "rad/s3"),
-        out("dz4", vr::DZ4, "Exact y'''' (contains the applied current through q_m'')", "rad/s4"),
-        par("K_t", vr::K_T, "Torque constant at the joint", p.k_t, "N.m/A", None),
-        par("K_s", vr::K_S, "Joint stiffness (> 0)", p.k_s, "N.m/rad", Some(0.0)),
-        par("J_m", vr::J_M, "Motor-side inertia (> 0)", p.j_m, "kg.m2", Some(0.0)),
-        par("D_m", vr::D_M, "Motor-side viscous damping (>= 0)", p.d_m, "N.m.s/rad", Some(0.0)),
-        par("J_l", vr::J_L, "Link inertia (> 0)", p.j_l, "kg.m2", Some(0.0)),
-        par("D_l", vr::D_L, "Link viscous damping (>= 0)", p.d_l, "N.m.s/rad", Some(0.0)),
-        par("MgL", vr::MGL, "Gravity load: link torque -MgL sin(q_l)", p.mgl, "N.m", None),
-        par("u_max", vr::U_MAX, "Amplifier current limit (0 = no limit)", p.u_max, "A", Some(0.0)),
+        out(
+            "dz4",
+            vr::DZ4,
+            "Exact y'''' (contains the applied current through q_m'')",
+            "rad/s4",
+        ),
+        par(
+            "K_t",
+            vr::K_T,
+            "Torque constant at the joint",
+            p.k_t,
+            "N.m/A",
+            None,
+        ),
+        par(
+            "K_s",
+            vr::K_S,
+            "Joint stiffness (> 0)",
+            p.k_s,
+            "N.m/rad",
+            Some(0.0),
+        ),
+        par(
+            "J_m",
+            vr::J_M,
+            "Motor-side inertia (> 0)",
+            p.j_m,
+            "kg.m2",
+            Some(0.0),
+        ),
+        par(
+            "D_m",
+            vr::D_M,
+            "Motor-side viscous damping (>= 0)",
+            p.d_m,
+            "N.m.s/rad",
+            Some(0.0),
+        ),
+        par(
+            "J_l",
+            vr::J_L,
+            "Link inertia (> 0)",
+            p.j_l,
+            "kg.m2",
+            Some(0.0),
+        ),
+        par(
+            "D_l",
+            vr::D_L,
+            "Link viscous damping (>= 0)",
+            p.d_l,
+            "N.m.s/rad",
+            Some(0.0),
+        ),
+        par(
+            "MgL",
+            vr::MGL,
+            "Gravity load: link torque -MgL sin(q_l)",
+            p.mgl,
+            "N.m",
+            None,
+        ),
+        par(
+            "u_max",
+            vr::U_MAX,
+            "Amplifier current limit (0 = no limit)",
+            p.u_max,
+            "A",
+            Some(0.0),
+        ),
         ScalarVariable {
             name: "encoder_counts".to_string(),
             value_reference: vr::ENCODER_COUNTS,
@@ -205,9 +289,23 @@ pub fn description() -> ModelDescription {
             },
         },
         par("q_l_0", vr::Q_L_0, "Initial link angle", 0.0, "rad", None),
-        par("dq_l_0", vr::DQ_L_0, "Initial link velocity", 0.0, "rad/s", None),
+        par(
+            "dq_l_0",
+            vr::DQ_L_0,
+            "Initial link velocity",
+            0.0,
+            "rad/s",
+            None,
+        ),
         par("q_m_0", vr::Q_M_0, "Initial motor angle", 0.0, "rad", None),
-        par("dq_m_0", vr::DQ_M_0, "Initial motor velocity", 0.0, "rad/s", None),
+        par(
+            "dq_m_0",
+            vr::DQ_M_0,
+            "Initial motor velocity",
+            0.0,
+            "rad/s",
+            None,
+        ),
     ];
     let idx = |name: &str| {
         variables
@@ -580,8 +678,7 @@ impl Model for FlexibleJointFmu {
         }
         let current = self.applied_current();
         let mut next = self.state;
-        self.integrator
-            .advance(&mut next, &self.params, current, h);
+        self.integrator.advance(&mut next, &self.params, current, h);
         if !next.is_finite() {
             return Err(format!(
                 "the state became non-finite over [{t}, {}] (current {current} A)",

@@ -326,7 +326,11 @@ pub fn substeps(p: &JointParams, h: f64) -> (u32, f64) {
     }
     // A tiny relative slack so that h = 1e-3 (+ rounding) is one substep, not two.
     let n = ((h / h_max) * (1.0 - 1e-12)).ceil().max(1.0);
-    let n = if n.is_finite() && n < 1e9 { n as u32 } else { 1_000_000_000 };
+    let n = if n.is_finite() && n < 1e9 {
+        n as u32
+    } else {
+        1_000_000_000
+    };
     (n, h / f64::from(n))
 }
 
@@ -574,7 +578,10 @@ impl Propagator {
                 let n1 = -self.lg * q1.sin();
                 let n2 = -self.lg * q2.sin();
                 let n3 = -self.lg * q3.sin();
-                let diff = (n1 - g[1]).abs().max((n2 - g[2]).abs()).max((n3 - g[3]).abs());
+                let diff = (n1 - g[1])
+                    .abs()
+                    .max((n2 - g[2]).abs())
+                    .max((n3 - g[3]).abs());
                 g[1] = n1;
                 g[2] = n2;
                 g[3] = n3;

@@ -42,7 +42,10 @@ fn energy_is_conserved_without_damping_and_current() {
                 integ.advance(&mut s, &p, 0.0, 1e-3);
                 worst = worst.max((s.energy(&p) - e0).abs() / e0);
             }
-            println!("K_t = {}, MgL = {mgl}: relative energy drift {worst:e}", p.k_t);
+            println!(
+                "K_t = {}, MgL = {mgl}: relative energy drift {worst:e}",
+                p.k_t
+            );
             assert!(worst < 1e-12, "relative energy drift {worst:e}");
         }
     }
@@ -60,7 +63,8 @@ fn energy_balance_with_damping_and_current() {
             q_m: 0.0,
             dq_m: 0.0,
         };
-        let power = |s: &JointState| p.k_t * i * s.dq_m - p.d_l * s.dq_l.powi(2) - p.d_m * s.dq_m.powi(2);
+        let power =
+            |s: &JointState| p.k_t * i * s.dq_m - p.d_l * s.dq_l.powi(2) - p.d_m * s.dq_m.powi(2);
         let e0 = s.energy(&p);
         let h = 1e-5;
         let mut integ = Integrator::new();
@@ -74,7 +78,10 @@ fn energy_balance_with_damping_and_current() {
             work += h / 6.0 * (p0 + 4.0 * p1 + p2);
         }
         let de = s.energy(&p) - e0;
-        assert!((de - work).abs() < 1e-9 * work.abs().max(1.0), "dE {de} vs work {work}");
+        assert!(
+            (de - work).abs() < 1e-9 * work.abs().max(1.0),
+            "dE {de} vs work {work}"
+        );
     }
 }
 
@@ -96,7 +103,10 @@ fn static_deflection_under_gravity_is_kt_i_over_ks() {
         assert!(f.to_array().iter().all(|v| v.abs() < 1e-13), "{f:?}");
         let mut s = eq;
         run(&p, &mut s, i, 20.0, 1e-3);
-        assert!((s.q_l - eq.q_l).abs() < 1e-12 && (s.q_m - eq.q_m).abs() < 1e-12, "{s:?}");
+        assert!(
+            (s.q_l - eq.q_l).abs() < 1e-12 && (s.q_m - eq.q_m).abs() < 1e-12,
+            "{s:?}"
+        );
         let mut s = JointState::default();
         run(&p, &mut s, i, 600.0, 1e-2);
         let defl = s.q_m - s.q_l;
@@ -198,7 +208,10 @@ fn encoder_quantization_is_exact_floor() {
         let below = q - q.abs() * 4.0 * f64::EPSILON;
         assert_eq!(encoder_count(below, counts), k - 1);
     }
-    assert_eq!(quantize(std::f64::consts::TAU, counts), std::f64::consts::TAU);
+    assert_eq!(
+        quantize(std::f64::consts::TAU, counts),
+        std::f64::consts::TAU
+    );
     // ideal sensor
     assert_eq!(quantize(0.123456789, 0), 0.123456789);
 }
@@ -263,8 +276,15 @@ fn derivative_outputs_match_finite_differences() {
             let fd = (zs[0][k] - 8.0 * zs[1][k] + 8.0 * zs[3][k] - zs[4][k]) / (12.0 * dt);
             let exact = zs[2][k + 1];
             let err = (fd - exact).abs();
-            println!("K_t = {}: d/dt z{} = {fd:.12e} vs {exact:.12e} ({err:e})", p.k_t, k + 1);
-            assert!(err <= 1e-6 * (1.0 + exact.abs()), "k = {k}: {fd} vs {exact}");
+            println!(
+                "K_t = {}: d/dt z{} = {fd:.12e} vs {exact:.12e} ({err:e})",
+                p.k_t,
+                k + 1
+            );
+            assert!(
+                err <= 1e-6 * (1.0 + exact.abs()),
+                "k = {k}: {fd} vs {exact}"
+            );
         }
         // z1, z2, z3 agree with the state and the right-hand side
         let d = link_derivatives(&p, &s, i);
@@ -283,8 +303,18 @@ fn phase_variable_model_matches_the_derivatives_when_mgl_is_zero() {
         let p = JointParams { mgl: 0.0, ..base };
         let (a, b) = p.phase_variable_model();
         for (k, s) in [
-            JointState { q_l: 0.1, dq_l: 0.2, q_m: -0.3, dq_m: 0.4 },
-            JointState { q_l: -1.0, dq_l: 3.0, q_m: 0.5, dq_m: -2.0 },
+            JointState {
+                q_l: 0.1,
+                dq_l: 0.2,
+                q_m: -0.3,
+                dq_m: 0.4,
+            },
+            JointState {
+                q_l: -1.0,
+                dq_l: 3.0,
+                q_m: 0.5,
+                dq_m: -2.0,
+            },
         ]
         .iter()
         .enumerate()
@@ -292,7 +322,11 @@ fn phase_variable_model_matches_the_derivatives_when_mgl_is_zero() {
             let i = 0.3 * k as f64 - 0.1;
             let d = link_derivatives(&p, s, i);
             let model = -(a[0] * d.z[0] + a[1] * d.z[1] + a[2] * d.z[2] + a[3] * d.z[3]) + b * i;
-            assert!((d.dz4 - model).abs() < 1e-9 * d.dz4.abs().max(1.0), "{} vs {model}", d.dz4);
+            assert!(
+                (d.dz4 - model).abs() < 1e-9 * d.dz4.abs().max(1.0),
+                "{} vs {model}",
+                d.dz4
+            );
         }
     }
     // The anchors of the engineering notes.
@@ -306,8 +340,14 @@ fn phase_variable_model_matches_the_derivatives_when_mgl_is_zero() {
 
 #[test]
 fn named_sets_and_validation() {
-    assert_eq!(JointParams::by_name("quanser-2dsfj"), Some(JointParams::quanser_2dsfj()));
-    assert_eq!(JointParams::by_name("paper-table1"), Some(JointParams::paper_table1()));
+    assert_eq!(
+        JointParams::by_name("quanser-2dsfj"),
+        Some(JointParams::quanser_2dsfj())
+    );
+    assert_eq!(
+        JointParams::by_name("paper-table1"),
+        Some(JointParams::paper_table1())
+    );
     assert_eq!(JointParams::by_name("nope"), None);
     assert_eq!(JointParams::default(), JointParams::quanser_2dsfj());
     for p in sets() {
@@ -316,14 +356,39 @@ fn named_sets_and_validation() {
     }
     let p = JointParams::quanser_2dsfj();
     let err = |q: JointParams| q.validate().unwrap_err();
-    assert_eq!(err(JointParams { j_m: 0.0, ..p }), "J_m must be > 0 (got 0)");
-    assert_eq!(err(JointParams { j_l: -1.0, ..p }), "J_l must be > 0 (got -1)");
-    assert_eq!(err(JointParams { k_s: 0.0, ..p }), "K_s must be > 0 (got 0)");
-    assert_eq!(err(JointParams { d_m: -0.5, ..p }), "D_m must be >= 0 (got -0.5)");
-    assert_eq!(err(JointParams { d_l: -0.5, ..p }), "D_l must be >= 0 (got -0.5)");
+    assert_eq!(
+        err(JointParams { j_m: 0.0, ..p }),
+        "J_m must be > 0 (got 0)"
+    );
+    assert_eq!(
+        err(JointParams { j_l: -1.0, ..p }),
+        "J_l must be > 0 (got -1)"
+    );
+    assert_eq!(
+        err(JointParams { k_s: 0.0, ..p }),
+        "K_s must be > 0 (got 0)"
+    );
+    assert_eq!(
+        err(JointParams { d_m: -0.5, ..p }),
+        "D_m must be >= 0 (got -0.5)"
+    );
+    assert_eq!(
+        err(JointParams { d_l: -0.5, ..p }),
+        "D_l must be >= 0 (got -0.5)"
+    );
     assert!(err(JointParams { u_max: -1.0, ..p }).starts_with("u_max must be >= 0"));
-    assert_eq!(err(JointParams { k_t: f64::NAN, ..p }), "K_t must be finite (got NaN)");
-    assert!(JointParams { u_max: f64::INFINITY, ..p }.validate().is_ok());
+    assert_eq!(
+        err(JointParams { k_t: f64::NAN, ..p }),
+        "K_t must be finite (got NaN)"
+    );
+    assert!(
+        JointParams {
+            u_max: f64::INFINITY,
+            ..p
+        }
+        .validate()
+        .is_ok()
+    );
 }
 
 #[test]
