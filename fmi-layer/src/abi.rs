@@ -991,7 +991,7 @@ pub unsafe fn get_string_status<M: Model>(
 /// ```
 ///
 /// It defines `#[no_mangle] pub unsafe extern "C" fn fmi2Instantiate(...)` and
-/// the 35 other functions as one-line shims forwarding to [`crate::abi`].
+/// the 33 other functions as one-line shims forwarding to [`crate::abi`].
 /// The crate must be built with `panic = "unwind"` (the default) for the
 /// panic guard to work. Only one invocation per linked binary (the symbol
 /// names are fixed by the standard).

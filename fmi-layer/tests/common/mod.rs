@@ -382,8 +382,10 @@ impl Sink {
 /// non-variadic function through a variadic pointer type with only integer /
 /// pointer arguments in registers is ABI-compatible on x86_64 (SysV and
 /// Windows) and aarch64 Linux, not on aarch64 Apple (variadic arguments go on
-/// the stack there); hence the cfg below.
-#[cfg(not(all(target_arch = "aarch64", target_vendor = "apple")))]
+/// the stack there); hence the compile error below.
+#[cfg(all(target_arch = "aarch64", target_vendor = "apple"))]
+compile_error!("the test logger is not ABI-compatible with a variadic call on aarch64 Apple");
+
 extern "C" fn test_logger(
     env: *mut c_void,
     instance: *const c_char,
