@@ -669,7 +669,7 @@ impl Model for FlexibleJointFmu {
 
     fn do_step(&mut self, t: f64, h: f64, _log: &dyn Log) -> Result<(), String> {
         let tol = TIME_TOLERANCE * t.abs().max(1.0);
-        if !((t - self.time).abs() <= tol) {
+        if t.is_nan() || (t - self.time).abs() > tol {
             return Err(format!(
                 "doStep at t = {t} but the FMU is at t = {} (difference {:e} s exceeds {tol:e} s)",
                 self.time,

@@ -6,6 +6,8 @@
 //! - [`fmu`]: the model core [`fmu::FlexibleJointFmu`] and its variable table
 //!   [`fmu::description`].
 
+#![warn(missing_docs)]
+
 pub mod fmu;
 pub mod physics;
 

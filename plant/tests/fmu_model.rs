@@ -299,9 +299,11 @@ fn check_refuses_impossible_values_up_front() {
     assert!(m.check_integer(vr::ENCODER_COUNTS, 0).is_ok());
 }
 
+type Breaker = dyn Fn(&mut FlexibleJointFmu);
+
 #[test]
 fn exit_initialization_validates_with_clear_messages() {
-    let cases: [(&dyn Fn(&mut FlexibleJointFmu), &str); 6] = [
+    let cases: [(&Breaker, &str); 6] = [
         (
             &|m| m.set_real(vr::J_M, 0.0),
             "FlexibleJoint: invalid parameters: J_m must be > 0 (got 0)",

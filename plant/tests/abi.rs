@@ -1,0 +1,147 @@
+//! Smoke test of the exported C ABI (the shims of `fmi_layer::export_fmi2!`):
+//! a short co-simulation through `fmi2*` calls, against the physics directly.
+
+use std::ffi::{CString, c_char, c_int, c_uint, c_void};
+
+use flexjoint::fmu::{description, vr};
+use flexjoint::physics::{Integrator, JointParams, JointState};
+use fmi_layer::abi::{CallbackFunctions, Component, FMI2_CO_SIMULATION};
+
+unsafe extern "C" {
+    fn fmi2Instantiate(
+        name: *const c_char,
+        kind: c_int,
+        guid: *const c_char,
+        resources: *const c_char,
+        callbacks: *const CallbackFunctions,
+        visible: c_int,
+        logging_on: c_int,
+    ) -> Component;
+    fn fmi2SetupExperiment(
+        c: Component,
+        tol_defined: c_int,
+        tol: f64,
+        start: f64,
+        stop_defined: c_int,
+        stop: f64,
+    ) -> c_int;
+    fn fmi2EnterInitializationMode(c: Component) -> c_int;
+    fn fmi2ExitInitializationMode(c: Component) -> c_int;
+    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
+    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
+    fn fmi2SetInteger(c: Component, vr: *const c_uint, n: usize, v: *const c_int) -> c_int;
+    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
+    fn fmi2Terminate(c: Component) -> c_int;
+    fn fmi2FreeInstance(c: Component);
+}
+
+unsafe extern "C" fn alloc(n: usize, size: usize) -> *mut c_void {
+    let _ = (n, size);
+    std::ptr::null_mut()
+}
+unsafe extern "C" fn free(_p: *mut c_void) {}
+
+const OK: c_int = 0;
+
+#[test]
+fn co_simulation_through_the_c_abi() {
+    let cb = CallbackFunctions {
+        logger: None,
+        allocate_memory: Some(alloc),
+        free_memory: Some(free),
+        step_finished: None,
+        component_environment: std::ptr::null_mut(),
+    };
+    let name = CString::new("plant").unwrap();
+    let guid = CString::new(description().guid).unwrap();
+    let bad_guid = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+    let res = CString::new("file:///tmp").unwrap();
+    let p = JointParams::paper_table1();
+    unsafe {
+        let bad = fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            bad_guid.as_ptr(),
+            res.as_ptr(),
+            &cb,
+            0,
+            0,
+        );
+        assert!(bad.is_null(), "wrong GUID is refused");
+        let c = fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            res.as_ptr(),
+            &cb,
+            0,
+            0,
+        );
+        assert!(!c.is_null());
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 1.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        let pr = [
+            vr::K_T,
+            vr::K_S,
+            vr::J_M,
+            vr::D_M,
+            vr::J_L,
+            vr::D_L,
+            vr::MGL,
+            vr::U_MAX,
+            vr::Q_L_0,
+        ];
+        let pv = [
+            p.k_t, p.k_s, p.j_m, p.d_m, p.j_l, p.d_l, p.mgl, p.u_max, 0.2,
+        ];
+        assert_eq!(fmi2SetReal(c, pr.as_ptr(), pr.len(), pv.as_ptr()), OK);
+        // an impossible value is refused by the model's check
+        assert_ne!(fmi2SetReal(c, [vr::J_M].as_ptr(), 1, [-1.0].as_ptr()), OK);
+        assert_eq!(
+            fmi2SetInteger(c, [vr::ENCODER_COUNTS].as_ptr(), 1, [4096].as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        let mut s = JointState {
+            q_l: 0.2,
+            ..Default::default()
+        };
+        let mut integ = Integrator::new();
+        let mut t = 0.0;
+        for k in 0..1000 {
+            let u = if k < 500 { 10.0 } else { -5.0 };
+            assert_eq!(
+                fmi2SetReal(c, [vr::U, vr::D].as_ptr(), 2, [u, 0.1].as_ptr()),
+                OK
+            );
+            assert_eq!(fmi2DoStep(c, t, 1e-3, 1), OK);
+            integ.advance(&mut s, &p, u + 0.1, 1e-3);
+            t += 1e-3;
+        }
+        let mut out = [0.0; 2];
+        assert_eq!(
+            fmi2GetReal(c, [vr::Q_L, vr::Y].as_ptr(), 2, out.as_mut_ptr()),
+            OK
+        );
+        assert_eq!(out[0], s.q_l);
+        assert_eq!(out[1], flexjoint::physics::quantize(s.q_l, 4096));
+        assert_eq!(fmi2Terminate(c), OK);
+        fmi2FreeInstance(c);
+        // a communication point that does not match the FMU time is an error
+        let c = fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            res.as_ptr(),
+            &cb,
+            0,
+            0,
+        );
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), OK);
+        assert_ne!(fmi2DoStep(c, 0.5, 1e-3, 1), OK);
+        fmi2FreeInstance(c);
+    }
+}
