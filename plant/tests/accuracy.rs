@@ -128,3 +128,59 @@ fn twenty_seconds_at_1ms_is_cheap() {
         assert!(dt.as_secs_f64() < 1.0, "{dt:?}");
     }
 }
+
+#[test]
+fn strong_gravity_load_matches_reference() {
+    // MgL / J_l = 50 s^-2 (50 times the paper's), large swings: the interpolated
+    // nonlinearity, not only the exact linear part, is exercised.
+    for base in [JointParams::quanser_2dsfj(), JointParams::paper_table1()] {
+        let p = JointParams {
+            mgl: 50.0 * base.j_l,
+            ..base
+        };
+        let (e_q, e_x, s) = compare(&p, &[1e-3; 2000], 1e-6, false);
+        println!(
+            "K_t = {}, MgL = {}: max |q_l err| = {e_q:e}, state {e_x:e}, final {s:?}",
+            p.k_t, p.mgl
+        );
+        assert!(e_q <= 1e-9 && e_x <= 1e-8, "{e_q:e} {e_x:e}");
+    }
+}
+
+#[test]
+fn nonlinear_treatment_converges_at_high_order() {
+    // One propagator substep of h (not split) over 1 s, strong gravity, large
+    // swing: the error of the interpolated nonlinearity falls faster than h^4
+    // (measured about h^5: 4e-9, 1.3e-10, 3.8e-12, 7e-14 for h = 100 .. 12.5 ms).
+    let base = JointParams::quanser_2dsfj();
+    let p = JointParams {
+        mgl: 10.0 * base.j_l,
+        ..base
+    };
+    let x0 = JointState {
+        q_l: 2.0,
+        dq_l: 1.0,
+        q_m: 2.5,
+        dq_m: 0.0,
+    };
+    let mut xr = x0.to_array();
+    let mut comp = [0.0; 4];
+    common::rk4(&as_array(&p), &mut xr, &mut comp, 0.1, 1e-6, 1_000_000);
+    let errs: Vec<f64> = [0.1, 0.05, 0.025]
+        .iter()
+        .map(|&h| {
+            let prop = flexjoint::physics::Propagator::new(&p, h);
+            let mut s = x0;
+            for _ in 0..(1.0 / h).round() as usize {
+                prop.step(&mut s, 0.1);
+            }
+            (s.q_l - xr[0]).abs()
+        })
+        .collect();
+    println!("errors at h = 100, 50, 25 ms: {errs:?}");
+    assert!(errs[0] < 1e-8 && errs[2] < 1e-10, "{errs:?}");
+    assert!(
+        errs[0] / errs[1] > 16.0 && errs[1] / errs[2] > 16.0,
+        "{errs:?}"
+    );
+}
