@@ -294,8 +294,11 @@ pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
     Ok(text)
 }
 
+/// An element name with its attributes, in writing order.
+type Element = (&'static str, Vec<(&'static str, String)>);
+
 /// The `<Real>`/`<Integer>`/`<Boolean>`/`<String>` child of a `<ScalarVariable>`.
-fn typed_element(kind: &VarKind) -> Result<(&'static str, Vec<(&'static str, String)>), String> {
+fn typed_element(kind: &VarKind) -> Result<Element, String> {
     let mut a = Vec::new();
     let tag = match kind {
         VarKind::Real {
@@ -423,7 +426,10 @@ mod tests {
                     for a in s.attributes() {
                         let a = a.expect("valid attribute");
                         let k = String::from_utf8(a.key.as_ref().to_vec()).unwrap();
-                        let v = a.unescape_value().expect("valid escape").into_owned();
+                        let v = a
+                            .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                            .expect("valid escape")
+                            .into_owned();
                         assert!(attrs.insert(k.clone(), v).is_none(), "duplicate {k}");
                     }
                     let mut path = stack.join("/");

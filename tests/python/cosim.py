@@ -1,0 +1,383 @@
+"""Fixed-step co-simulation masters for the udesmc FMUs.
+
+Two independent implementations of the same master loop, so a test can check that
+they agree (and so that neither master's quirks go unnoticed):
+
+- :func:`run_fmpy` drives ``fmpy.fmi2.FMU2Slave`` instances directly;
+- :func:`run_libcosim` builds a ``libcosimpy`` execution (libcosim's fixed-step
+  algorithm) with the same slaves, connections, parameters and inputs.
+
+Both take the system as plain data:
+
+``slaves``
+    ``{"plant": "target/fmu/FlexibleJoint.fmu", "controller": ...}``
+``connections``
+    ``[("plant.y", "controller.y"), ("controller.u", "plant.u")]``: at every
+    communication point, in this order, the source's value is read and written to the
+    target. (``run_fmpy`` does this sequentially, so a direct feedthrough from a target
+    to a later source in the list is honoured; libcosim transfers the values that the
+    sources had after the previous step. The two agree when no source of a later
+    connection depends directly on the target of an earlier one, i.e. when the
+    controller's ``u`` has no direct feedthrough from ``y``.)
+``parameters``
+    ``{"plant.K_s": 9.0, "plant.encoder_counts": 4096}``, set by name (through the
+    modelDescription's value references) before initialization.
+``inputs``
+    exogenous inputs ``{"controller.u_m": 0.1, "plant.d": lambda t: ...}``: a number,
+    or a function of the communication point ``t_k`` evaluated before each step and
+    held over ``[t_k, t_k + h)``.
+``log``
+    names to record after every step (default: every Real output of every slave).
+
+Time is handled as libcosim handles it: the step is an integer number of nanoseconds
+``h_ns``, and ``doStep`` gets ``t_k = (k * h_ns) / 1e9`` and ``h = h_ns / 1e9``, so the
+two masters pass bit-identical times to the FMUs.
+
+The result is a dict of numpy arrays: ``"time"`` (``t_1 .. t_N``) and one array per
+logged name (the value after the step ending at that time).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence, Union
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+Value = Union[float, int, bool, Callable[[float], float]]
+
+#: The standard closed loop: the plant's measured output to the controller, the
+#: controller's command to the plant (in this order).
+CLOSED_LOOP = [("plant.y", "controller.y"), ("controller.u", "plant.u")]
+
+
+@dataclass(frozen=True)
+class Var:
+    """One scalar variable of one FMU, as the master needs it."""
+
+    name: str
+    vr: int
+    type: str  # "Real", "Integer", "Boolean", "String"
+    causality: str
+
+
+def variables(fmu_path: str) -> dict[str, Var]:
+    """Name -> :class:`Var` for every scalar variable of the FMU."""
+    md = read_model_description(fmu_path)
+    return {
+        v.name: Var(v.name, v.valueReference, v.type, v.causality)
+        for v in md.modelVariables
+    }
+
+
+def real_outputs(fmu_path: str) -> list[str]:
+    """Names of the FMU's Real outputs, in modelDescription order."""
+    return [
+        v.name
+        for v in variables(fmu_path).values()
+        if v.causality == "output" and v.type == "Real"
+    ]
+
+
+def _split(qualified: str) -> tuple[str, str]:
+    slave, _, name = qualified.partition(".")
+    if not name:
+        raise ValueError(f"{qualified!r}: expected 'slave.variable'")
+    return slave, name
+
+
+def _step_ns(h: float) -> int:
+    h_ns = round(h * 1e9)
+    if h_ns <= 0 or not math.isclose(h_ns / 1e9, h, rel_tol=1e-12):
+        raise ValueError(f"step {h} is not a whole number of nanoseconds")
+    return h_ns
+
+
+def _steps(h_ns: int, t_end: float) -> int:
+    n = round(t_end * 1e9 / h_ns)
+    if n <= 0 or not math.isclose(n * h_ns / 1e9, t_end, rel_tol=1e-9, abs_tol=1e-12):
+        raise ValueError(f"t_end {t_end} is not a whole number of steps")
+    return n
+
+
+def _value_at(v: Value, t: float):
+    return v(t) if callable(v) else v
+
+
+class _System:
+    """Name resolution shared by both masters."""
+
+    def __init__(self, slaves, connections, parameters, inputs, log):
+        self.paths = dict(slaves)
+        self.vars = {s: variables(p) for s, p in self.paths.items()}
+        self.connections = [(self.resolve(a), self.resolve(b)) for a, b in connections]
+        self.parameters = {self.resolve(k): v for k, v in (parameters or {}).items()}
+        self.inputs = {self.resolve(k): v for k, v in (inputs or {}).items()}
+        if log is None:
+            log = [f"{s}.{n}" for s, p in self.paths.items() for n in real_outputs(p)]
+        self.log_names = list(log)
+        self.log = [self.resolve(k) for k in self.log_names]
+        for (slave, var), _ in self.inputs.items():
+            if var.causality != "input":
+                raise ValueError(f"{slave}.{var.name} is not an input")
+        for _, (slave, var) in self.connections:
+            if var.causality != "input":
+                raise ValueError(f"connection target {slave}.{var.name} is not an input")
+
+    def resolve(self, qualified: str) -> tuple[str, Var]:
+        slave, name = _split(qualified)
+        if slave not in self.vars:
+            raise KeyError(f"{qualified!r}: no slave {slave!r}")
+        try:
+            return slave, self.vars[slave][name]
+        except KeyError:
+            raise KeyError(f"{qualified!r}: {slave} has no variable {name!r}") from None
+
+
+def _fmpy_set(fmu: FMU2Slave, var: Var, value) -> None:
+    if var.type == "Real":
+        fmu.setReal([var.vr], [float(value)])
+    elif var.type == "Integer":
+        fmu.setInteger([var.vr], [int(value)])
+    elif var.type == "Boolean":
+        fmu.setBoolean([var.vr], [bool(value)])
+    else:
+        fmu.setString([var.vr], [str(value)])
+
+
+def _fmpy_get(fmu: FMU2Slave, var: Var):
+    if var.type == "Real":
+        return fmu.getReal([var.vr])[0]
+    if var.type == "Integer":
+        return fmu.getInteger([var.vr])[0]
+    if var.type == "Boolean":
+        return fmu.getBoolean([var.vr])[0]
+    return fmu.getString([var.vr])[0]
+
+
+def run_fmpy(
+    slaves: Mapping[str, str],
+    connections: Sequence[tuple[str, str]],
+    *,
+    h: float,
+    t_end: float,
+    parameters: Mapping[str, Value] | None = None,
+    inputs: Mapping[str, Value] | None = None,
+    log: Sequence[str] | None = None,
+) -> dict[str, np.ndarray]:
+    """The master loop on ``fmpy.fmi2.FMU2Slave`` (see the module docstring)."""
+    system = _System(slaves, connections, parameters, inputs, log)
+    h_ns = _step_ns(h)
+    n = _steps(h_ns, t_end)
+    step = h_ns / 1e9
+    fmus: dict[str, FMU2Slave] = {}
+    dirs = []
+    try:
+        for s, path in system.paths.items():
+            d = extract(path)
+            dirs.append(d)
+            md = read_model_description(path)
+            fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=d,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=s,
+            )
+            fmu.instantiate()
+            fmus[s] = fmu
+        for fmu in fmus.values():
+            fmu.setupExperiment(startTime=0.0, stopTime=n * h_ns / 1e9)
+        for (s, var), value in system.parameters.items():
+            _fmpy_set(fmus[s], var, value)
+        for fmu in fmus.values():
+            fmu.enterInitializationMode()
+        _fmpy_exchange(fmus, system, 0.0)
+        for fmu in fmus.values():
+            fmu.exitInitializationMode()
+
+        out = np.empty((n, len(system.log)))
+        for k in range(n):
+            t = (k * h_ns) / 1e9
+            _fmpy_exchange(fmus, system, t)
+            for fmu in fmus.values():
+                fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+            out[k] = [_fmpy_get(fmus[s], v) for s, v in system.log]
+        result = {"time": np.array([((k + 1) * h_ns) / 1e9 for k in range(n)])}
+        for j, name in enumerate(system.log_names):
+            result[name] = out[:, j]
+        return result
+    finally:
+        for fmu in fmus.values():
+            try:
+                fmu.terminate()
+            finally:
+                fmu.freeInstance()
+        for d in dirs:
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def _fmpy_exchange(fmus, system: _System, t: float) -> None:
+    """Exogenous inputs at ``t``, then the connections in order."""
+    for (s, var), value in system.inputs.items():
+        _fmpy_set(fmus[s], var, _value_at(value, t))
+    for (s_from, v_from), (s_to, v_to) in system.connections:
+        _fmpy_set(fmus[s_to], v_to, _fmpy_get(fmus[s_from], v_from))
+
+
+def run_libcosim(
+    slaves: Mapping[str, str],
+    connections: Sequence[tuple[str, str]],
+    *,
+    h: float,
+    t_end: float,
+    parameters: Mapping[str, Value] | None = None,
+    inputs: Mapping[str, Value] | None = None,
+    log: Sequence[str] | None = None,
+) -> dict[str, np.ndarray]:
+    """The same loop on libcosim's fixed-step algorithm (see the module docstring)."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    system = _System(slaves, connections, parameters, inputs, log)
+    h_ns = _step_ns(h)
+    n = _steps(h_ns, t_end)
+
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_step_size(step_size=h_ns)
+    index: dict[str, int] = {}
+    local_slaves = []  # keep the C objects alive as long as the execution
+    for s, path in system.paths.items():
+        slave = CosimLocalSlave(fmu_path=str(path), instance_name=s)
+        local_slaves.append(slave)
+        i = execution.add_local_slave(local_slave=slave)
+        if i < 0:
+            raise RuntimeError(f"libcosim could not load {path}")
+        index[s] = i
+
+    def initial(s: str, var: Var, value) -> None:
+        setter = {
+            "Real": (execution.real_initial_value, float),
+            "Integer": (execution.integer_initial_value, int),
+            "Boolean": (execution.boolean_initial_value, bool),
+            "String": (execution.string_initial_value, str),
+        }[var.type]
+        if not setter[0](index[s], var.vr, setter[1](value)):
+            raise RuntimeError(f"libcosim refused the initial value of {s}.{var.name}")
+
+    for (s, var), value in system.parameters.items():
+        initial(s, var, value)
+    varying = []
+    for (s, var), value in system.inputs.items():
+        if callable(value):
+            if var.type != "Real":
+                raise ValueError(f"{s}.{var.name}: only Real inputs may vary in time")
+            varying.append((s, var, value))
+            initial(s, var, value(0.0))
+        else:
+            initial(s, var, value)
+    connect = {
+        "Real": execution.connect_real_variables,
+        "Integer": execution.connect_integer_variables,
+        "Boolean": execution.connect_boolean_variables,
+        "String": execution.connect_string_variables,
+    }
+    for (s_from, v_from), (s_to, v_to) in system.connections:
+        if v_from.type != v_to.type:
+            raise ValueError(f"cannot connect {v_from.type} to {v_to.type}")
+        if not connect[v_from.type](index[s_from], v_from.vr, index[s_to], v_to.vr):
+            raise RuntimeError(f"libcosim refused {s_from}.{v_from.name} -> {s_to}.{v_to.name}")
+
+    manipulator = None
+    if varying:
+        manipulator = CosimManipulator.create_override()
+        execution.add_manipulator(manipulator=manipulator)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+
+    getters = {
+        "Real": observer.last_real_values,
+        "Integer": observer.last_integer_values,
+        "Boolean": observer.last_boolean_values,
+        "String": observer.last_string_values,
+    }
+    out = np.empty((n, len(system.log)))
+    for k in range(n):
+        t = (k * h_ns) / 1e9
+        for s, var, value in varying:
+            if not manipulator.slave_real_values(index[s], [var.vr], [float(value(t))]):
+                raise RuntimeError(f"libcosim refused the value of {s}.{var.name}")
+        if not execution.step():
+            raise RuntimeError(f"libcosim step {k} (t = {t}) failed: {execution.status()}")
+        out[k] = [getters[v.type](index[s], [v.vr])[0] for s, v in system.log]
+    execution.stop()
+    result = {"time": np.array([((k + 1) * h_ns) / 1e9 for k in range(n)])}
+    for j, name in enumerate(system.log_names):
+        result[name] = out[:, j]
+    del execution, local_slaves
+    return result
+
+
+def closed_loop(
+    master: Callable,
+    controller_fmu: str,
+    plant_fmu: str,
+    *,
+    h: float,
+    t_end: float,
+    controller_parameters: Mapping[str, Value] | None = None,
+    plant_parameters: Mapping[str, Value] | None = None,
+    u_m: Value | Mapping[str, Value] = 0.0,
+    d: Value = 0.0,
+    log: Sequence[str] | None = None,
+) -> dict[str, np.ndarray]:
+    """Controller against plant, with the standard wiring :data:`CLOSED_LOOP`.
+
+    ``master`` is :func:`run_fmpy` or :func:`run_libcosim`. ``u_m`` is the reference
+    model input (a value or function of time; or ``{"u_m[1]": ..., ...}`` for a
+    controller with several), ``d`` the plant's input disturbance. Parameters are given
+    by bare variable name per FMU.
+    """
+    params = {f"controller.{k}": v for k, v in (controller_parameters or {}).items()}
+    params.update({f"plant.{k}": v for k, v in (plant_parameters or {}).items()})
+    if isinstance(u_m, Mapping):
+        inputs = {f"controller.{k}": v for k, v in u_m.items()}
+    else:
+        inputs = {"controller.u_m": u_m}
+    inputs["plant.d"] = d
+    return master(
+        {"controller": controller_fmu, "plant": plant_fmu},
+        CLOSED_LOOP,
+        h=h,
+        t_end=t_end,
+        parameters=params,
+        inputs=inputs,
+        log=log,
+    )
+
+
+def max_abs_difference(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> float:
+    """Largest absolute difference over every signal the two results share."""
+    keys = set(a) & set(b)
+    if not keys or set(a) != set(b):
+        raise ValueError(f"results log different signals: {sorted(set(a) ^ set(b))}")
+    return max(float(np.max(np.abs(a[k] - b[k]))) for k in keys)
+
+
+__all__ = [
+    "CLOSED_LOOP",
+    "Var",
+    "closed_loop",
+    "max_abs_difference",
+    "real_outputs",
+    "run_fmpy",
+    "run_libcosim",
+    "variables",
+]
