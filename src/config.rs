@@ -45,6 +45,12 @@ pub struct Config {
     /// Free-text description.
     #[serde(default)]
     pub description: String,
+    /// Unit of the outputs `y` and the reference `u_m` (e.g. `"rad"`), if any.
+    #[serde(default)]
+    pub y_unit: Option<String>,
+    /// Unit of the control `u` (e.g. `"A"`), if any.
+    #[serde(default)]
+    pub u_unit: Option<String>,
     /// Sample period `T_s` (s).
     pub sample_period: f64,
     /// Nominal plant.

@@ -4,8 +4,18 @@
 //! needs only the measured output), as a sampled-data controller.
 //!
 //! - [`design`]: design math and checks, run once at configuration time;
-//! - [`runtime`]: the allocation-free, deterministic controller step.
+//! - [`runtime`]: the allocation-free, deterministic controller step;
+//! - [`config`]: the TOML configuration;
+//! - [`fmu`]: the FMI 2.0 co-simulation model core (the C ABI comes from `fmi-layer`).
 
 pub mod config;
 pub mod design;
+pub mod fmu;
 pub mod runtime;
+
+/// The FMI 2.0 C ABI of the controller FMU. In a module of its own (its own codegen
+/// unit), so that a binary linking both FMU crates as rlibs (the packager) does not
+/// pull in two sets of `fmi2*` symbols.
+mod ffi {
+    fmi_layer::export_fmi2!(crate::fmu::ControllerFmu);
+}

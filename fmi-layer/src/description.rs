@@ -286,3 +286,104 @@ fn fnv1a64(bytes: &[u8], basis: u64) -> u64 {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     })
 }
+
+impl UnitDefinition {
+    /// A unit with SI base-unit exponents `kg, m, s, A, K, mol, cd, rad` and factor 1.
+    pub fn si(name: &str, exponents: [i32; 8]) -> Self {
+        UnitDefinition {
+            name: name.to_string(),
+            exponents,
+            factor: 1.0,
+        }
+    }
+}
+
+impl ScalarVariable {
+    /// A Real variable without start value, unit or bounds (add them with the `with_*` methods).
+    pub fn real(
+        name: &str,
+        vr: u32,
+        description: &str,
+        causality: Causality,
+        variability: Variability,
+    ) -> Self {
+        ScalarVariable {
+            name: name.to_string(),
+            value_reference: vr,
+            description: description.to_string(),
+            causality,
+            variability,
+            initial: None,
+            kind: VarKind::Real {
+                start: None,
+                unit: None,
+                min: None,
+                max: None,
+            },
+        }
+    }
+
+    /// An Integer variable with a start value.
+    pub fn integer(
+        name: &str,
+        vr: u32,
+        description: &str,
+        causality: Causality,
+        variability: Variability,
+        start: i32,
+    ) -> Self {
+        ScalarVariable {
+            name: name.to_string(),
+            value_reference: vr,
+            description: description.to_string(),
+            causality,
+            variability,
+            initial: None,
+            kind: VarKind::Integer {
+                start: Some(start),
+                min: None,
+                max: None,
+            },
+        }
+    }
+
+    /// Set the `initial` attribute.
+    pub fn with_initial(mut self, initial: Initial) -> Self {
+        self.initial = Some(initial);
+        self
+    }
+
+    /// Set the start value (Real or Integer, converted).
+    pub fn with_start(mut self, value: f64) -> Self {
+        match &mut self.kind {
+            VarKind::Real { start, .. } => *start = Some(value),
+            VarKind::Integer { start, .. } => *start = Some(value as i32),
+            _ => {}
+        }
+        self
+    }
+
+    /// Set the unit of a Real variable (`None` or empty leaves it unitless).
+    pub fn with_unit(mut self, name: Option<&str>) -> Self {
+        if let VarKind::Real { unit, .. } = &mut self.kind {
+            *unit = name.filter(|s| !s.is_empty()).map(str::to_string);
+        }
+        self
+    }
+
+    /// Set bounds (Real or Integer, converted).
+    pub fn with_bounds(mut self, lo: Option<f64>, hi: Option<f64>) -> Self {
+        match &mut self.kind {
+            VarKind::Real { min, max, .. } => {
+                *min = lo;
+                *max = hi;
+            }
+            VarKind::Integer { min, max, .. } => {
+                *min = lo.map(|v| v as i32);
+                *max = hi.map(|v| v as i32);
+            }
+            _ => {}
+        }
+        self
+    }
+}

@@ -22,8 +22,6 @@ pub use error::DesignError;
 use linalg::Mat;
 use model::StateSpace;
 
-pub use report::report;
-
 /// Largest state dimension `n` supported by the runtime controller.
 pub const MAX_N: usize = 8;
 /// Largest number of inputs `m`.
@@ -32,6 +30,14 @@ pub const MAX_M: usize = 4;
 pub const MAX_P: usize = 4;
 /// Largest filter order `r`.
 pub const MAX_R: usize = 4;
+
+/// Resolve a configuration, run the design and render its report;
+/// `Err` names the first check that failed.
+pub fn report(config: &crate::config::Config) -> Result<String, String> {
+    let spec = config.spec()?;
+    let d = design(&spec).map_err(|e| e.to_string())?;
+    Ok(report::render(&d))
+}
 
 /// How the observer is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

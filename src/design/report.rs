@@ -18,7 +18,7 @@ fn mat(m: &Mat) -> String {
 }
 
 /// Render the design report (plain text, one fact per line).
-pub fn report(d: &Design) -> String {
+pub fn render(d: &Design) -> String {
     let s = &d.spec;
     let (n, m, p) = (s.plant.n(), s.plant.m(), s.plant.p());
     let mut o = String::new();

@@ -1,0 +1,353 @@
+//! The controller FMU model core `UdeSmcController`: gets and sets values, runs the
+//! design at `fmi2ExitInitializationMode`, and steps the runtime controller at its
+//! sample instants. Everything FMI-generic is in the `fmi-layer` crate.
+//!
+//! # Timing
+//!
+//! A digital controller with period `sample_period`: samples fall at
+//! `t_start + k T_s`. `u` changes only at sample instants and is held between them.
+//! Predictor form: at a sample instant that has not been processed yet (a *pending*
+//! sample), reading `u` computes `u_k` from the estimate and the *current* `u_m`,
+//! never from the current `y`. `fmi2DoStep(t, h)` runs every sample in `[t, t + h)`
+//! with the inputs held: latch `u_k`, then update the observer with `y` and `u_k`.
+//! A sample at `t + h` stays pending for the next communication point.
+
+mod params;
+mod variables;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use fmi_layer::bytes::{self, Reader};
+use fmi_layer::{Log, Model, ModelDescription};
+
+pub use params::Params;
+pub use variables::{Slot, Table, int_vr, table};
+
+use crate::config::Config;
+use crate::design::{self, MAX_M, MAX_P};
+use crate::runtime::{Controller, MAX_AUG};
+
+/// The `modelIdentifier`.
+pub const MODEL_IDENTIFIER: &str = "UdeSmcController";
+
+/// Name of the configuration file inside the FMU's `resources/`.
+pub const CONFIG_FILE: &str = "config.toml";
+
+/// Samples closer than this fraction of `T_s` to a time count as falling on it.
+const SAMPLE_TOLERANCE: f64 = 1e-6;
+
+/// The variable table an FMU built from `config` serves; `Err` when the configuration
+/// does not resolve or its design fails a check (then no FMU must be built).
+pub fn description(config: &Config) -> Result<ModelDescription, String> {
+    let params = Params::from_config(config)?;
+    design::design(&params.spec()?).map_err(|e| e.to_string())?;
+    Ok(table(&params, config.y_unit.as_deref(), config.u_unit.as_deref()).description)
+}
+
+/// The controller FMU instance.
+#[derive(Debug, Clone)]
+pub struct ControllerFmu {
+    table: Arc<Table>,
+    params: Params,
+    ctrl: Option<Box<Controller>>,
+    y: [f64; MAX_P],
+    u_m: [f64; MAX_M],
+    held_u: [f64; MAX_M],
+    t_start: f64,
+    time: f64,
+    next_sample: u64,
+}
+
+impl ControllerFmu {
+    /// A fresh instance for a configuration.
+    pub fn from_config(cfg: &Config) -> Result<Self, String> {
+        let params = Params::from_config(cfg)?;
+        let table = Arc::new(table(&params, cfg.y_unit.as_deref(), cfg.u_unit.as_deref()));
+        Ok(ControllerFmu {
+            table,
+            params,
+            ctrl: None,
+            y: [0.0; MAX_P],
+            u_m: [0.0; MAX_M],
+            held_u: [0.0; MAX_M],
+            t_start: 0.0,
+            time: 0.0,
+            next_sample: 0,
+        })
+    }
+
+    /// The parameters as currently set.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The runtime controller, after `fmi2ExitInitializationMode`.
+    pub fn controller(&self) -> Option<&Controller> {
+        self.ctrl.as_deref()
+    }
+
+    fn sample_time(&self, k: u64) -> f64 {
+        self.t_start + k as f64 * self.params.sample_period
+    }
+
+    fn pending(&self) -> bool {
+        (self.sample_time(self.next_sample) - self.time).abs()
+            <= SAMPLE_TOLERANCE * self.params.sample_period
+    }
+
+    /// The control output now: at a pending sample, `u_k` for the current `u_m`; else the held value.
+    fn u_now(&self, k: usize) -> f64 {
+        match &self.ctrl {
+            Some(c) if self.pending() => c.control(&self.u_m[..self.params.m]).0[k],
+            _ => self.held_u[k],
+        }
+    }
+}
+
+fn set_in(v: &mut [f64], i: usize, value: f64) {
+    v[i] = value;
+}
+
+impl Model for ControllerFmu {
+    const MODEL_IDENTIFIER: &'static str = MODEL_IDENTIFIER;
+
+    fn instantiate(resources: Option<&Path>, log: &dyn Log) -> Result<Self, String> {
+        let text = match resources.map(|r| r.join(CONFIG_FILE)) {
+            Some(path) if path.is_file() => std::fs::read_to_string(&path)
+                .map_err(|e| format!("cannot read {}: {e}", path.display()))?,
+            other => {
+                log.warning(&format!(
+                    "no {CONFIG_FILE} in the resources ({}); using the built-in quanser-2dsfj configuration",
+                    other.map_or("no resource location".to_string(), |p| p.display().to_string())
+                ));
+                include_str!("../../configs/quanser-2dsfj.toml").to_string()
+            }
+        };
+        let cfg = Config::from_toml_str(&text)?;
+        Self::from_config(&cfg)
+    }
+
+    fn description(&self) -> &ModelDescription {
+        &self.table.description
+    }
+
+    fn get_real(&self, vr: u32) -> f64 {
+        let p = &self.params;
+        let Some(slot) = self.table.slots.get(vr as usize) else {
+            return f64::NAN;
+        };
+        let c = self.ctrl.as_deref();
+        match *slot {
+            Slot::Y(l) => self.y[l],
+            Slot::Um(k) => self.u_m[k],
+            Slot::U(k) => self.u_now(k),
+            Slot::XHat(i) => c.map_or(p.x_hat_0[i], |c| c.x_hat()[i]),
+            Slot::EHat(k, j) => c.map_or(0.0, |c| c.e_hat(k, j + 1)),
+            Slot::Sigma(k) => c.map_or(0.0, |c| c.sigma()[k]),
+            Slot::Xm(i) => c.map_or(0.0, |c| c.state.x_m[i]),
+            Slot::Ym(l) => c.map_or(0.0, |c| c.y_m()[l]),
+            Slot::A(i, j) => p.a[i * p.n + j],
+            Slot::B(i, k) => p.b[i * p.m + k],
+            Slot::C(l, j) => p.c[l * p.n + j],
+            Slot::Am(i, j) => p.a_m[i * p.n + j],
+            Slot::Bm(i, k) => p.b_m[i * p.m + k],
+            Slot::K(k) => p.k[k],
+            Slot::Bandwidth => p.bandwidth,
+            Slot::SamplePeriod => p.sample_period,
+            Slot::UMin(k) => p.u_min[k],
+            Slot::UMax(k) => p.u_max[k],
+            Slot::XHat0(i) => p.x_hat_0[i],
+        }
+    }
+
+    fn check_real(&self, vr: u32, value: f64) -> Result<(), String> {
+        match self.table.slots.get(vr as usize) {
+            Some(Slot::K(k)) if !(value > 0.0) => {
+                Err(format!("k[{}] must be > 0, got {value}", k + 1))
+            }
+            Some(Slot::SamplePeriod) if !(value > 0.0) => {
+                Err(format!("sample_period must be > 0, got {value}"))
+            }
+            Some(Slot::Bandwidth) if !(value > 0.0) => {
+                Err(format!("observer_bandwidth must be > 0, got {value}"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn set_real(&mut self, vr: u32, value: f64) {
+        let Some(slot) = self.table.slots.get(vr as usize).copied() else {
+            return;
+        };
+        let p = &mut self.params;
+        let (n, m) = (p.n, p.m);
+        match slot {
+            Slot::Y(l) => self.y[l] = value,
+            Slot::Um(k) => self.u_m[k] = value,
+            Slot::A(i, j) => set_in(&mut p.a, i * n + j, value),
+            Slot::B(i, k) => set_in(&mut p.b, i * m + k, value),
+            Slot::C(l, j) => set_in(&mut p.c, l * n + j, value),
+            Slot::Am(i, j) => set_in(&mut p.a_m, i * n + j, value),
+            Slot::Bm(i, k) => set_in(&mut p.b_m, i * m + k, value),
+            Slot::K(k) => p.k[k] = value,
+            Slot::Bandwidth => p.bandwidth = value,
+            Slot::SamplePeriod => p.sample_period = value,
+            Slot::UMin(k) => p.u_min[k] = value,
+            Slot::UMax(k) => p.u_max[k] = value,
+            Slot::XHat0(i) => p.x_hat_0[i] = value,
+            // outputs are refused by the layer before this is reached
+            Slot::U(_)
+            | Slot::XHat(_)
+            | Slot::EHat(..)
+            | Slot::Sigma(_)
+            | Slot::Xm(_)
+            | Slot::Ym(_) => {}
+        }
+    }
+
+    fn get_integer(&self, vr: u32) -> i32 {
+        match vr {
+            int_vr::FILTER_ORDER => self.params.filter_order,
+            int_vr::OBSERVER_DESIGN => self.params.observer_design,
+            _ => 0,
+        }
+    }
+
+    fn check_integer(&self, vr: u32, value: i32) -> Result<(), String> {
+        match vr {
+            int_vr::FILTER_ORDER if !(0..=design::MAX_R as i32).contains(&value) => Err(format!(
+                "filter_order must be 0..={}, got {value}",
+                design::MAX_R
+            )),
+            int_vr::OBSERVER_DESIGN if !(0..=2).contains(&value) => {
+                Err(format!("observer_design must be 0, 1 or 2, got {value}"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn set_integer(&mut self, vr: u32, value: i32) {
+        match vr {
+            int_vr::FILTER_ORDER => self.params.filter_order = value,
+            int_vr::OBSERVER_DESIGN => self.params.observer_design = value,
+            _ => {}
+        }
+    }
+
+    fn enter_initialization(
+        &mut self,
+        start_time: f64,
+        _stop_time: Option<f64>,
+    ) -> Result<(), String> {
+        self.t_start = start_time;
+        self.time = start_time;
+        self.next_sample = 0;
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self, log: &dyn Log) -> Result<(), String> {
+        let spec = self.params.spec()?;
+        let d = design::design(&spec).map_err(|e| e.to_string())?;
+        log.info("logDesign", &design::report::render(&d));
+        self.ctrl = Some(Box::new(Controller::new(&d)));
+        self.held_u = [0.0; MAX_M];
+        self.next_sample = 0;
+        self.time = self.t_start;
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _log: &dyn Log) -> Result<(), String> {
+        let ts = self.params.sample_period;
+        let tol = SAMPLE_TOLERANCE * ts;
+        if (t - self.time).abs() > tol.max(1e-12 * t.abs()) {
+            return Err(format!(
+                "currentCommunicationPoint {t} does not match the controller time {} (the controller steps continuously in time)",
+                self.time
+            ));
+        }
+        let Some(ctrl) = self.ctrl.as_deref_mut() else {
+            return Err(
+                "the controller has not been designed (fmi2ExitInitializationMode not run)".into(),
+            );
+        };
+        let end = t + h;
+        let (m, p) = (self.params.m, self.params.p);
+        loop {
+            let ts_k = self.t_start + self.next_sample as f64 * ts;
+            if ts_k >= end - tol {
+                break;
+            }
+            let (u, _) = ctrl.control(&self.u_m[..m]);
+            self.held_u = u;
+            ctrl.update(&self.y[..p], &u[..m], &self.u_m[..m]);
+            self.next_sample += 1;
+        }
+        self.time = end;
+        Ok(())
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn serialize(&self, out: &mut Vec<u8>) {
+        self.params.serialize(out);
+        bytes::put_f64s(out, &self.y[..self.params.p]);
+        bytes::put_f64s(out, &self.u_m[..self.params.m]);
+        bytes::put_f64s(out, &self.held_u[..self.params.m]);
+        bytes::put_f64(out, self.t_start);
+        bytes::put_f64(out, self.time);
+        bytes::put_u64(out, self.next_sample);
+        match &self.ctrl {
+            None => bytes::put_bool(out, false),
+            Some(c) => {
+                bytes::put_bool(out, true);
+                bytes::put_f64s(out, &c.state.w);
+                bytes::put_f64s(out, &c.state.z_hat);
+                bytes::put_f64s(out, &c.state.x_m);
+            }
+        }
+    }
+
+    fn deserialize(&self, data: &[u8]) -> Result<Self, String> {
+        let mut r = Reader::new(data);
+        let mut out = self.clone();
+        out.params = self.params.deserialize(&mut r)?;
+        let (m, p) = (out.params.m, out.params.p);
+        let fill = |dst: &mut [f64], v: Vec<f64>, what: &str| -> Result<(), String> {
+            if v.len() != dst.len() {
+                return Err(format!(
+                    "serialized {what} has {} entries, expected {}",
+                    v.len(),
+                    dst.len()
+                ));
+            }
+            dst.copy_from_slice(&v);
+            Ok(())
+        };
+        fill(&mut out.y[..p], r.f64s("y")?, "y")?;
+        fill(&mut out.u_m[..m], r.f64s("u_m")?, "u_m")?;
+        fill(&mut out.held_u[..m], r.f64s("held u")?, "held u")?;
+        out.t_start = r.f64("t_start")?;
+        out.time = r.f64("time")?;
+        out.next_sample = r.u64("next sample")?;
+        out.ctrl = if r.bool("designed")? {
+            // the gains are a deterministic function of the parameters: design again
+            let spec = out.params.spec()?;
+            let d = design::design(&spec)
+                .map_err(|e| format!("serialized parameters no longer design: {e}"))?;
+            let mut c = Controller::new(&d);
+            let mut w = [0.0; MAX_AUG];
+            fill(&mut w, r.f64s("w_hat")?, "w_hat")?;
+            c.state.w = w;
+            fill(&mut c.state.z_hat, r.f64s("z_hat")?, "z_hat")?;
+            fill(&mut c.state.x_m, r.f64s("x_m")?, "x_m")?;
+            Some(Box::new(c))
+        } else {
+            None
+        };
+        r.finish()?;
+        Ok(out)
+    }
+}
