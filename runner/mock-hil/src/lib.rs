@@ -1,0 +1,1 @@
+//! Mock HIL (in progress).
