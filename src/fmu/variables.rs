@@ -235,79 +235,28 @@ pub fn table(p: &Params, y_unit: Option<&str>, u_unit: Option<&str>) -> Table {
             Slot::Ym(l),
         );
     }
-    for i in 0..n {
-        for j in 0..n {
-            t.add(
-                |vr| {
-                    par(
-                        format!("A[{},{}]", i + 1, j + 1),
-                        vr,
-                        "nominal model A".into(),
-                        p.a[i * n + j],
-                    )
-                },
-                Slot::A(i, j),
-            );
-        }
-    }
-    for i in 0..n {
-        for k in 0..m {
-            t.add(
-                |vr| {
-                    par(
-                        format!("B[{},{}]", i + 1, k + 1),
-                        vr,
-                        "nominal model B".into(),
-                        p.b[i * m + k],
-                    )
-                },
-                Slot::B(i, k),
-            );
-        }
-    }
-    for l in 0..pp {
-        for j in 0..n {
-            t.add(
-                |vr| {
-                    par(
-                        format!("C[{},{}]", l + 1, j + 1),
-                        vr,
-                        "nominal model C".into(),
-                        p.c[l * n + j],
-                    )
-                },
-                Slot::C(l, j),
-            );
-        }
-    }
-    for i in 0..n {
-        for j in 0..n {
-            t.add(
-                |vr| {
-                    par(
-                        format!("A_m[{},{}]", i + 1, j + 1),
-                        vr,
-                        "reference model A_m".into(),
-                        p.a_m[i * n + j],
-                    )
-                },
-                Slot::Am(i, j),
-            );
-        }
-    }
-    for i in 0..n {
-        for k in 0..m {
-            t.add(
-                |vr| {
-                    par(
-                        format!("B_m[{},{}]", i + 1, k + 1),
-                        vr,
-                        "reference model B_m".into(),
-                        p.b_m[i * m + k],
-                    )
-                },
-                Slot::Bm(i, k),
-            );
+    let matrices: [(&str, &str, usize, usize, &[f64], fn(usize, usize) -> Slot); 5] = [
+        ("A", "nominal model A", n, n, &p.a, Slot::A),
+        ("B", "nominal model B", n, m, &p.b, Slot::B),
+        ("C", "nominal model C", pp, n, &p.c, Slot::C),
+        ("A_m", "reference model A_m", n, n, &p.a_m, Slot::Am),
+        ("B_m", "reference model B_m", n, m, &p.b_m, Slot::Bm),
+    ];
+    for (name, desc, rows, cols, values, slot) in matrices {
+        for i in 0..rows {
+            for j in 0..cols {
+                t.add(
+                    |vr| {
+                        par(
+                            format!("{name}[{},{}]", i + 1, j + 1),
+                            vr,
+                            desc.into(),
+                            values[i * cols + j],
+                        )
+                    },
+                    slot(i, j),
+                );
+            }
         }
     }
     for k in 0..m {
