@@ -30,8 +30,6 @@ pub enum DesignError {
     Config(String),
     /// A design check rejected the configuration.
     Design(String),
-    /// This build of fmu-build cannot call the controller crate.
-    Unavailable(String),
 }
 
 impl std::fmt::Display for DesignError {
@@ -39,13 +37,11 @@ impl std::fmt::Display for DesignError {
         match self {
             DesignError::Config(e) => write!(f, "invalid controller configuration: {e}"),
             DesignError::Design(e) => write!(f, "controller design check failed: {e}"),
-            DesignError::Unavailable(e) => write!(f, "{e}"),
         }
     }
 }
 
 /// Parses the configuration text and runs the design: the variable table and the report.
-#[cfg(feature = "controller-api")]
 pub fn design(config_toml: &str) -> Result<Designed, DesignError> {
     let config = udesmc::config::Config::from_toml_str(config_toml).map_err(DesignError::Config)?;
     let description = udesmc::fmu::description(&config).map_err(DesignError::Design)?;
@@ -54,16 +50,4 @@ pub fn design(config_toml: &str) -> Result<Designed, DesignError> {
         description,
         report,
     })
-}
-
-/// Parses the configuration text and runs the design; this build of fmu-build lacks
-/// the `controller-api` feature, so it always fails with [`DesignError::Unavailable`].
-#[cfg(not(feature = "controller-api"))]
-pub fn design(config_toml: &str) -> Result<Designed, DesignError> {
-    let _ = config_toml;
-    Err(DesignError::Unavailable(
-        "this fmu-build was built without the `controller-api` feature \
-         (the udesmc config/fmu/design API had not landed yet)"
-            .into(),
-    ))
 }

@@ -9,15 +9,6 @@ pub const MODEL_IDENTIFIER: &str = "FlexibleJoint";
 pub const CRATE: &str = "flexjoint";
 
 /// The plant's variable table, from `flexjoint::fmu::description()`.
-#[cfg(feature = "plant-api")]
 pub fn description() -> Result<ModelDescription, String> {
     Ok(flexjoint::fmu::description())
-}
-
-/// The plant's variable table; this build of fmu-build lacks the `plant-api` feature.
-#[cfg(not(feature = "plant-api"))]
-pub fn description() -> Result<ModelDescription, String> {
-    Err("this fmu-build was built without the `plant-api` feature \
-         (flexjoint::fmu::description() had not landed yet)"
-        .into())
 }

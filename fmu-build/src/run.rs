@@ -8,7 +8,7 @@ use clap::{Parser, ValueEnum};
 use fmi_layer::ModelDescription;
 
 use crate::cargo::{self, Workspace};
-use crate::controller::{self, DesignError};
+use crate::controller;
 use crate::package::{self, FmuContents};
 use crate::{doc, plant, xml};
 
@@ -92,10 +92,7 @@ fn check_identifier(md: &ModelDescription, expected: &str) -> Result<(), String>
 pub fn prepare_controller(config_path: &Path, shown_name: &str) -> Result<Prepared, String> {
     let text = fs::read_to_string(config_path)
         .map_err(|e| format!("cannot read {}: {e}", config_path.display()))?;
-    let designed = controller::design(&text).map_err(|e| match e {
-        DesignError::Unavailable(m) => m,
-        e => format!("{shown_name}: {e}"),
-    })?;
+    let designed = controller::design(&text).map_err(|e| format!("{shown_name}: {e}"))?;
     println!(
         "== {} design report ({shown_name}) ==\n{}",
         controller::MODEL_IDENTIFIER,

@@ -44,10 +44,6 @@ fn non_matching_config() -> String {
 }
 
 #[test]
-#[cfg_attr(
-    not(feature = "controller-api"),
-    ignore = "needs the controller-api feature (udesmc::config/fmu/design API)"
-)]
 fn rejected_design_exits_nonzero_and_leaves_no_fmu() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("bad.toml");
@@ -92,10 +88,6 @@ fn rejected_design_exits_nonzero_and_leaves_no_fmu() {
 }
 
 #[test]
-#[cfg_attr(
-    not(feature = "controller-api"),
-    ignore = "needs the controller-api feature (udesmc::config/fmu/design API)"
-)]
 fn unparsable_config_exits_nonzero() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("bad.toml");

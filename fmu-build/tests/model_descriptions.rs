@@ -43,10 +43,6 @@ fn plant_model_description_is_up_to_date() {
 }
 
 #[test]
-#[cfg_attr(
-    not(feature = "controller-api"),
-    ignore = "needs the controller-api feature (udesmc::config/fmu/design API)"
-)]
 fn controller_model_description_is_up_to_date() {
     let config = workspace().join(run::DEFAULT_CONFIG);
     let p = run::prepare_controller(&config, run::DEFAULT_CONFIG).expect("controller design");
