@@ -76,7 +76,9 @@ pub fn invariant_zero_variation(plant: &StateSpace) -> f64 {
 /// by rounding alone, so the individual eigenvalues of a cluster cannot be
 /// compared tightly; the cluster *centre* (mean) can, and it is what this returns:
 /// the worst relative error of a cluster centre, or infinity when an individual
-/// eigenvalue lies outside `10 (1e-14)^(1/k)` (relative) of its cluster.
+/// eigenvalue of a multiple cluster (`k > 1`) lies outside `10 (1e-14)^(1/k)`
+/// (relative) of it. For a simple pole the centre is the eigenvalue, so its own
+/// relative error is what enters.
 pub fn pole_error(achieved: &[Complex<f64>], requested: &[Complex<f64>]) -> f64 {
     if achieved.len() != requested.len() {
         return f64::INFINITY;
@@ -98,14 +100,13 @@ pub fn pole_error(achieved: &[Complex<f64>], requested: &[Complex<f64>]) -> f64 
         let taken: Vec<_> = free.drain(..k).collect();
         let scale = centre.norm().max(1e-300);
         let mean = taken.iter().sum::<Complex<f64>>() / k as f64;
-        let spread_tol = if k == 1 {
-            1e-6
-        } else {
-            10.0 * (1e-14f64).powf(1.0 / k as f64)
-        };
-        if taken
-            .iter()
-            .any(|z| (z - centre).norm() / scale > spread_tol.max(1e-6))
+        // A simple pole's "cluster centre" is the eigenvalue itself: its error is
+        // returned as it is (an infinity here would hide the number from the report).
+        let spread_tol = 10.0 * (1e-14f64).powf(1.0 / k as f64);
+        if k > 1
+            && taken
+                .iter()
+                .any(|z| (z - centre).norm() / scale > spread_tol.max(1e-6))
         {
             return f64::INFINITY;
         }
