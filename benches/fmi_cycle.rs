@@ -1,0 +1,118 @@
+//! One control cycle of the controller FMU through the C ABI, on the default
+//! configuration (quanser-2dsfj: n = 4, m = 1, p = 1, r = 2, T_s = 1 ms):
+//! `fmi2SetReal` of y and u_m, `fmi2DoStep` with h = T_s, `fmi2GetReal` of u.
+//! Target: median <= 250 ns. (That the cycle allocates nothing is proved by
+//! tests/fmu_alloc.rs; results in docs/benchmarks.md.)
+
+use std::ffi::{CString, c_char, c_int, c_uint, c_void};
+use std::hint::black_box;
+use std::ptr::{null, null_mut};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use fmi_layer::abi::{CallbackFunctions, Component, FMI2_CO_SIMULATION};
+use udesmc::config::Config;
+
+unsafe extern "C" {
+    fn fmi2Instantiate(
+        name: *const c_char,
+        kind: c_int,
+        guid: *const c_char,
+        resources: *const c_char,
+        callbacks: *const CallbackFunctions,
+        visible: c_int,
+        logging_on: c_int,
+    ) -> Component;
+    fn fmi2FreeInstance(c: Component);
+    fn fmi2SetupExperiment(
+        c: Component,
+        tol_defined: c_int,
+        tol: f64,
+        start: f64,
+        stop_defined: c_int,
+        stop: f64,
+    ) -> c_int;
+    fn fmi2EnterInitializationMode(c: Component) -> c_int;
+    fn fmi2ExitInitializationMode(c: Component) -> c_int;
+    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
+    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
+    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
+}
+
+unsafe extern "C" fn alloc(_n: usize, _size: usize) -> *mut c_void {
+    null_mut()
+}
+unsafe extern "C" fn free(_p: *mut c_void) {}
+
+fn vr(d: &fmi_layer::ModelDescription, name: &str) -> u32 {
+    d.variables
+        .iter()
+        .find(|v| v.name == name)
+        .expect("variable")
+        .value_reference
+}
+
+fn bench(c: &mut Criterion) {
+    let d = udesmc::fmu::description(&Config::default_quanser()).expect("default designs");
+    let cb = CallbackFunctions {
+        logger: None,
+        allocate_memory: Some(alloc),
+        free_memory: Some(free),
+        step_finished: None,
+        component_environment: null_mut(),
+    };
+    let name = CString::new("bench").unwrap();
+    let guid = CString::new(d.guid.clone()).unwrap();
+    let ts = 1e-3;
+    let vr_in = [vr(&d, "y"), vr(&d, "u_m")];
+    let vr_u = [vr(&d, "u")];
+    // a bounded, varying input (the observer is stable, so the state stays bounded)
+    let inputs: Vec<[f64; 2]> = (0..1000)
+        .map(|k| {
+            let x = k as f64 * ts;
+            [
+                0.02 * (7.0 * x).sin(),
+                0.05 * (2.0 * std::f64::consts::PI * x).sin(),
+            ]
+        })
+        .collect();
+    unsafe {
+        let inst = fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            null(),
+            &cb,
+            0,
+            0,
+        );
+        assert!(!inst.is_null());
+        assert_eq!(fmi2SetupExperiment(inst, 0, 0.0, 0.0, 0, 0.0), 0);
+        assert_eq!(fmi2EnterInitializationMode(inst), 0);
+        assert_eq!(fmi2ExitInitializationMode(inst), 0);
+        let mut t = 0.0;
+        let mut k = 0usize;
+        let mut u = [0.0];
+        c.bench_function("fmi_cycle/quanser-2dsfj n=4 r=2", |b| {
+            b.iter(|| {
+                let v = &inputs[k % inputs.len()];
+                k += 1;
+                let s1 = fmi2SetReal(inst, vr_in.as_ptr(), 2, black_box(v.as_ptr()));
+                let s2 = fmi2DoStep(inst, t, ts, 1);
+                let s3 = fmi2GetReal(inst, vr_u.as_ptr(), 1, u.as_mut_ptr());
+                t += ts;
+                black_box(s1 | s2 | s3);
+                black_box(u[0])
+            })
+        });
+        assert!(u[0].is_finite());
+        assert_eq!(
+            fmi2DoStep(inst, t, ts, 1),
+            0,
+            "still stepping after the benchmark"
+        );
+        fmi2FreeInstance(inst);
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

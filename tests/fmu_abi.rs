@@ -1,0 +1,1210 @@
+//! The controller FMU `UdeSmcController` through its exported C ABI.
+//!
+//! The `fmi2*` functions are declared `extern "C"` here and resolved at link time from
+//! the udesmc rlib (its `mod ffi { export_fmi2!(...) }`); every call goes through the
+//! real shims of `fmi_layer::export_fmi2!`, with a logger that captures every message.
+//!
+//! Covered: instantiation (resources folder, none, wrong GUID, a foreign config),
+//! state-machine basics, every controller-specific refusal with its message, design
+//! failures at `fmi2ExitInitializationMode` and their roll-back, time mismatch at
+//! `fmi2DoStep`, non-finite inputs, FMU state get/set and (de)serialization (bit-exact,
+//! truncated / corrupted blobs), `fmi2Reset`, interleaved instances, and the sample
+//! timing documented at the top of `src/fmu/mod.rs`.
+
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::path::{Path, PathBuf};
+use std::ptr::{null, null_mut};
+use std::sync::{Mutex, OnceLock};
+
+use fmi_layer::abi::{CallbackFunctions, CallbackLogger, Component, FMI2_CO_SIMULATION, FmuState};
+use fmi_layer::{Causality, ModelDescription};
+use udesmc::config::Config;
+
+unsafe extern "C" {
+    fn fmi2Instantiate(
+        name: *const c_char,
+        kind: c_int,
+        guid: *const c_char,
+        resources: *const c_char,
+        callbacks: *const CallbackFunctions,
+        visible: c_int,
+        logging_on: c_int,
+    ) -> Component;
+    fn fmi2FreeInstance(c: Component);
+    fn fmi2SetupExperiment(
+        c: Component,
+        tol_defined: c_int,
+        tol: f64,
+        start: f64,
+        stop_defined: c_int,
+        stop: f64,
+    ) -> c_int;
+    fn fmi2EnterInitializationMode(c: Component) -> c_int;
+    fn fmi2ExitInitializationMode(c: Component) -> c_int;
+    fn fmi2Terminate(c: Component) -> c_int;
+    fn fmi2Reset(c: Component) -> c_int;
+    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
+    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
+    fn fmi2SetInteger(c: Component, vr: *const c_uint, n: usize, v: *const c_int) -> c_int;
+    fn fmi2GetInteger(c: Component, vr: *const c_uint, n: usize, v: *mut c_int) -> c_int;
+    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
+    fn fmi2GetFMUstate(c: Component, s: *mut FmuState) -> c_int;
+    fn fmi2SetFMUstate(c: Component, s: FmuState) -> c_int;
+    fn fmi2FreeFMUstate(c: Component, s: *mut FmuState) -> c_int;
+    fn fmi2SerializedFMUstateSize(c: Component, s: FmuState, size: *mut usize) -> c_int;
+    fn fmi2SerializeFMUstate(c: Component, s: FmuState, bytes: *mut c_char, size: usize) -> c_int;
+    fn fmi2DeSerializeFMUstate(
+        c: Component,
+        bytes: *const c_char,
+        size: usize,
+        s: *mut FmuState,
+    ) -> c_int;
+}
+
+const OK: c_int = 0;
+const WARNING: c_int = 1;
+const ERROR: c_int = 3;
+
+/// The sample period of the default configuration.
+const TS: f64 = 1e-3;
+
+// ------------------------------------------------------------------ logger
+
+/// One captured logger call.
+#[derive(Debug, Clone)]
+struct Record {
+    status: c_int,
+    message: String,
+}
+
+#[derive(Default)]
+struct Sink {
+    records: Mutex<Vec<Record>>,
+}
+
+// `fmi2CallbackLogger` is C-variadic; stable Rust cannot define a variadic function, so
+// the logger takes the one extra pointer the layer always passes (format "%s" + message).
+// Calling it through the variadic pointer type is ABI-compatible on x86_64 and aarch64
+// Linux, not on aarch64 Apple (see fmi-layer/tests/common/mod.rs).
+#[cfg(all(target_arch = "aarch64", target_vendor = "apple"))]
+compile_error!("the test logger is not ABI-compatible with a variadic call on aarch64 Apple");
+
+extern "C" fn test_logger(
+    env: *mut c_void,
+    _instance: *const c_char,
+    status: c_int,
+    _category: *const c_char,
+    _format: *const c_char,
+    message: *const c_char,
+) {
+    // SAFETY: the layer passes valid NUL-terminated strings and our own Sink as env.
+    let message = unsafe { CStr::from_ptr(message) }
+        .to_string_lossy()
+        .into_owned();
+    let sink = unsafe { &*(env as *const Sink) };
+    sink.records
+        .lock()
+        .unwrap()
+        .push(Record { status, message });
+}
+
+unsafe extern "C" fn test_alloc(_n: usize, _size: usize) -> *mut c_void {
+    null_mut()
+}
+unsafe extern "C" fn test_free(_p: *mut c_void) {}
+
+fn callbacks(sink: &Sink) -> CallbackFunctions {
+    // SAFETY: see `test_logger`.
+    let logger: CallbackLogger = unsafe {
+        std::mem::transmute::<
+            extern "C" fn(
+                *mut c_void,
+                *const c_char,
+                c_int,
+                *const c_char,
+                *const c_char,
+                *const c_char,
+            ),
+            CallbackLogger,
+        >(test_logger)
+    };
+    CallbackFunctions {
+        logger: Some(logger),
+        allocate_memory: Some(test_alloc),
+        free_memory: Some(test_free),
+        step_finished: None,
+        component_environment: sink as *const Sink as *mut c_void,
+    }
+}
+
+// ------------------------------------------------------------------ the model's table
+
+fn desc() -> &'static ModelDescription {
+    static D: OnceLock<ModelDescription> = OnceLock::new();
+    D.get_or_init(|| udesmc::fmu::description(&Config::default_quanser()).unwrap())
+}
+
+fn guid() -> String {
+    desc().guid.clone()
+}
+
+/// The Real value reference of a variable, by name.
+fn vr(name: &str) -> u32 {
+    let v = desc()
+        .variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variable {name}"));
+    v.value_reference
+}
+
+/// Every output's value reference, in table order.
+fn outputs() -> Vec<u32> {
+    desc()
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .map(|v| v.value_reference)
+        .collect()
+}
+
+const FILTER_ORDER: u32 = udesmc::fmu::int_vr::FILTER_ORDER;
+const OBSERVER_DESIGN: u32 = udesmc::fmu::int_vr::OBSERVER_DESIGN;
+
+// ------------------------------------------------------------------ resources folders
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("udesmc-fmu-abi-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn uri(p: &Path) -> String {
+    let s = p.display().to_string();
+    assert!(
+        s.starts_with('/') && !s.contains(['%', ' ', '?', '#']),
+        "{s}"
+    );
+    format!("file://{s}")
+}
+
+fn repo_file(rel: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)).unwrap()
+}
+
+/// A resources folder holding `configs/quanser-2dsfj.toml` as `config.toml` (made once).
+fn quanser_resources() -> &'static str {
+    static R: OnceLock<String> = OnceLock::new();
+    R.get_or_init(|| {
+        let d = temp_dir("quanser");
+        std::fs::write(
+            d.join("config.toml"),
+            repo_file("configs/quanser-2dsfj.toml"),
+        )
+        .unwrap();
+        uri(&d)
+    })
+}
+
+// ------------------------------------------------------------------ host side
+
+/// One instance plus its log.
+struct Fmu {
+    c: Component,
+    sink: Box<Sink>,
+}
+
+/// `fmi2Instantiate`; the sink is returned even when the instance is NULL.
+fn instantiate(resources: Option<&str>, guid: &str, logging_on: bool) -> (Component, Box<Sink>) {
+    let sink = Box::new(Sink::default());
+    let cb = callbacks(&sink);
+    let name = CString::new("ctrl").unwrap();
+    let guid = CString::new(guid).unwrap();
+    let res = resources.map(|r| CString::new(r).unwrap());
+    let c = unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            res.as_ref().map_or(null(), |r| r.as_ptr()),
+            &cb,
+            0,
+            c_int::from(logging_on),
+        )
+    };
+    (c, sink)
+}
+
+impl Fmu {
+    /// An instance from the quanser resources folder, every log category on.
+    fn new() -> Fmu {
+        let (c, sink) = instantiate(Some(quanser_resources()), &guid(), true);
+        assert!(!c.is_null(), "{:?}", sink.records.lock().unwrap());
+        let f = Fmu { c, sink };
+        assert!(f.errors().is_empty() && f.warnings().is_empty());
+        f
+    }
+
+    fn messages(&self, status: c_int) -> Vec<String> {
+        self.sink
+            .records
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|r| r.status == status)
+            .map(|r| r.message.clone())
+            .collect()
+    }
+    fn errors(&self) -> Vec<String> {
+        self.messages(ERROR)
+    }
+    fn warnings(&self) -> Vec<String> {
+        self.messages(WARNING)
+    }
+    fn clear(&self) {
+        self.sink.records.lock().unwrap().clear();
+    }
+    /// Exactly one error was logged since the last `clear`, and it contains every needle.
+    fn expect_error(&self, needles: &[&str]) {
+        let e = self.errors();
+        assert_eq!(e.len(), 1, "expected one error, got {e:?}");
+        for n in needles {
+            assert!(e[0].contains(n), "error {:?} does not contain {n:?}", e[0]);
+        }
+        self.clear();
+    }
+
+    fn set(&self, vrs: &[u32], vals: &[f64]) -> c_int {
+        assert_eq!(vrs.len(), vals.len());
+        unsafe { fmi2SetReal(self.c, vrs.as_ptr(), vrs.len(), vals.as_ptr()) }
+    }
+    fn set1(&self, vr: u32, v: f64) -> c_int {
+        self.set(&[vr], &[v])
+    }
+    fn set_int(&self, vr: u32, v: i32) -> c_int {
+        unsafe { fmi2SetInteger(self.c, &vr, 1, &v) }
+    }
+    fn get(&self, vr: u32) -> f64 {
+        let mut v = f64::NAN;
+        assert_eq!(unsafe { fmi2GetReal(self.c, &vr, 1, &mut v) }, OK);
+        v
+    }
+    fn get_int(&self, vr: u32) -> i32 {
+        let mut v = -99;
+        assert_eq!(unsafe { fmi2GetInteger(self.c, &vr, 1, &mut v) }, OK);
+        v
+    }
+    /// Every output, as bit patterns.
+    fn output_bits(&self) -> Vec<u64> {
+        let vrs = outputs();
+        let mut v = vec![0.0; vrs.len()];
+        assert_eq!(
+            unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), v.as_mut_ptr()) },
+            OK
+        );
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+    fn setup(&self, start: f64) -> c_int {
+        unsafe { fmi2SetupExperiment(self.c, 0, 0.0, start, 0, 0.0) }
+    }
+    fn enter(&self) -> c_int {
+        unsafe { fmi2EnterInitializationMode(self.c) }
+    }
+    fn exit(&self) -> c_int {
+        unsafe { fmi2ExitInitializationMode(self.c) }
+    }
+    /// Setup (start 0), enter and exit initialization mode.
+    fn init(&self) {
+        assert_eq!(self.setup(0.0), OK);
+        assert_eq!(self.enter(), OK);
+        assert_eq!(self.exit(), OK, "{:?}", self.errors());
+    }
+    fn step(&self, t: f64, h: f64) -> c_int {
+        unsafe { fmi2DoStep(self.c, t, h, 1) }
+    }
+    fn get_state(&self) -> FmuState {
+        let mut s: FmuState = null_mut();
+        assert_eq!(unsafe { fmi2GetFMUstate(self.c, &mut s) }, OK);
+        assert!(!s.is_null());
+        s
+    }
+    fn set_state(&self, s: FmuState) {
+        assert_eq!(unsafe { fmi2SetFMUstate(self.c, s) }, OK);
+    }
+    fn free_state(&self, mut s: FmuState) {
+        assert_eq!(unsafe { fmi2FreeFMUstate(self.c, &mut s) }, OK);
+    }
+    fn serialize_state(&self, s: FmuState) -> Vec<u8> {
+        let mut n = 0usize;
+        assert_eq!(unsafe { fmi2SerializedFMUstateSize(self.c, s, &mut n) }, OK);
+        let mut b = vec![0u8; n];
+        assert_eq!(
+            unsafe { fmi2SerializeFMUstate(self.c, s, b.as_mut_ptr().cast(), n) },
+            OK
+        );
+        b
+    }
+    /// The serialized current state (through a temporary FMU state).
+    fn serialize(&self) -> Vec<u8> {
+        let s = self.get_state();
+        let b = self.serialize_state(s);
+        self.free_state(s);
+        b
+    }
+    /// `fmi2DeSerializeFMUstate` into a new FMU state (NULL on refusal).
+    fn deserialize(&self, b: &[u8]) -> (c_int, FmuState) {
+        let mut s: FmuState = null_mut();
+        let st = unsafe { fmi2DeSerializeFMUstate(self.c, b.as_ptr().cast(), b.len(), &mut s) };
+        (st, s)
+    }
+    /// Deserialize and set, then free the FMU state.
+    fn restore(&self, b: &[u8]) {
+        let (st, s) = self.deserialize(b);
+        assert_eq!(st, OK, "{:?}", self.errors());
+        self.set_state(s);
+        self.free_state(s);
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.c) }
+    }
+}
+
+/// A deterministic, non-trivial input sequence (y in rad, u_m in rad).
+fn inputs(k: usize) -> (f64, f64) {
+    let t = k as f64 * TS;
+    (
+        0.02 * (7.0 * t).sin() + 1e-3 * (0.7 * k as f64).cos(),
+        0.05 * (2.0 * t).sin() + 0.01,
+    )
+}
+
+/// `n` control cycles at h = T_s starting at sample `k0` and time `*t`: set y and u_m,
+/// record every output, `fmi2DoStep`. Returns the recorded outputs per cycle.
+fn run_cycles(
+    f: &Fmu,
+    k0: usize,
+    n: usize,
+    t: &mut f64,
+    inp: impl Fn(usize) -> (f64, f64),
+) -> Vec<Vec<u64>> {
+    let (y, um) = (vr("y"), vr("u_m"));
+    (k0..k0 + n)
+        .map(|k| {
+            let (yk, umk) = inp(k);
+            assert_eq!(f.set(&[y, um], &[yk, umk]), OK);
+            let out = f.output_bits();
+            assert_eq!(f.step(*t, TS), OK, "{:?}", f.errors());
+            *t += TS;
+            out
+        })
+        .collect()
+}
+
+// ------------------------------------------------------------------ instantiation
+
+#[test]
+fn instantiate_with_and_without_resources() {
+    let g = guid();
+    // the real resources folder: no warning, the configuration's values
+    let (c, sink) = instantiate(Some(quanser_resources()), &g, true);
+    let with = Fmu { c, sink };
+    assert!(!with.c.is_null());
+    assert!(with.warnings().is_empty() && with.errors().is_empty());
+    assert_eq!(with.enter(), OK);
+    assert_eq!(with.get(vr("sample_period")), 1e-3);
+    assert_eq!(with.get(vr("observer_bandwidth")), 35.0);
+    assert_eq!(with.get(vr("k")), 10.0);
+    assert_eq!(with.get_int(FILTER_ORDER), 2);
+    assert_eq!(with.get_int(OBSERVER_DESIGN), 0);
+    assert_eq!(with.exit(), OK);
+
+    // no resource location: the built-in default, with a warning
+    let (c, sink) = instantiate(None, &g, true);
+    let without = Fmu { c, sink };
+    assert!(!without.c.is_null());
+    let w = without.warnings();
+    assert!(
+        w.iter().any(|m| m.contains("no fmuResourceLocation given")),
+        "{w:?}"
+    );
+    assert!(
+        w.iter().any(|m| m.contains(
+            "no config.toml in the resources (no resource location); using the built-in quanser-2dsfj configuration"
+        )),
+        "{w:?}"
+    );
+    assert!(without.errors().is_empty());
+    without.init();
+
+    // a resources folder without config.toml: the default, with a warning naming the path
+    let empty = temp_dir("empty");
+    let (c, sink) = instantiate(Some(&uri(&empty)), &g, true);
+    let no_file = Fmu { c, sink };
+    assert!(!no_file.c.is_null());
+    let expected = format!(
+        "no config.toml in the resources ({}); using the built-in",
+        empty.join("config.toml").display()
+    );
+    assert!(
+        no_file.warnings().iter().any(|m| m.contains(&expected)),
+        "{:?}",
+        no_file.warnings()
+    );
+    no_file.init();
+
+    // all three run identically
+    let mut t = [0.0; 3];
+    let a = run_cycles(&with, 0, 50, &mut t[0], inputs);
+    let b = run_cycles(&without, 0, 50, &mut t[1], inputs);
+    let c = run_cycles(&no_file, 0, 50, &mut t[2], inputs);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+
+    // with logging off the warnings are not forwarded
+    let (c, sink) = instantiate(None, &g, false);
+    let quiet = Fmu { c, sink };
+    assert!(!quiet.c.is_null());
+    assert!(quiet.sink.records.lock().unwrap().is_empty());
+}
+
+#[test]
+fn wrong_guid_or_foreign_configuration_is_refused() {
+    let (c, sink) = instantiate(
+        Some(quanser_resources()),
+        "{00000000-0000-0000-0000-000000000000}",
+        true,
+    );
+    assert!(c.is_null());
+    let f = Fmu { c, sink }; // FreeInstance(NULL) is a no-op
+    f.expect_error(&[
+        "fmi2Instantiate: GUID mismatch",
+        "{00000000-0000-0000-0000-000000000000}",
+        &guid(),
+    ]);
+
+    // the resources' config.toml is really used: the paper's configuration has another GUID
+    let paper = temp_dir("paper");
+    std::fs::write(
+        paper.join("config.toml"),
+        repo_file("configs/paper-table1.toml"),
+    )
+    .unwrap();
+    let paper_guid = udesmc::fmu::description(
+        &Config::from_toml_str(&repo_file("configs/paper-table1.toml")).unwrap(),
+    )
+    .unwrap()
+    .guid;
+    assert_ne!(paper_guid, guid());
+    let (c, sink) = instantiate(Some(&uri(&paper)), &guid(), true);
+    assert!(c.is_null());
+    Fmu { c, sink }.expect_error(&["GUID mismatch"]);
+    let (c, sink) = instantiate(Some(&uri(&paper)), &paper_guid, true);
+    assert!(!c.is_null());
+    drop(Fmu { c, sink });
+
+    // an unreadable configuration: NULL with the parser's reason
+    let broken = temp_dir("broken");
+    std::fs::write(broken.join("config.toml"), "sample_period = [").unwrap();
+    let (c, sink) = instantiate(Some(&uri(&broken)), &guid(), true);
+    assert!(c.is_null());
+    Fmu { c, sink }.expect_error(&[
+        "fmi2Instantiate: UdeSmcController could not be instantiated: configuration:",
+    ]);
+}
+
+// ------------------------------------------------------------------ state machine
+
+#[test]
+fn state_machine_basics() {
+    let f = Fmu::new();
+    let (y, u, k) = (vr("y"), vr("u"), vr("k"));
+    // Instantiated
+    assert_eq!(f.step(0.0, TS), ERROR);
+    f.expect_error(&["fmi2DoStep: illegal call sequence: called in state Instantiated"]);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&[
+        "fmi2ExitInitializationMode: illegal call sequence: called in state Instantiated",
+    ]);
+    let mut v = 0.0;
+    assert_eq!(unsafe { fmi2GetReal(f.c, &u, 1, &mut v) }, ERROR);
+    f.expect_error(&["fmi2GetReal: illegal call sequence: called in state Instantiated"]);
+    assert_eq!(unsafe { fmi2Terminate(f.c) }, ERROR);
+    f.expect_error(&["fmi2Terminate: illegal call sequence: called in state Instantiated"]);
+    // parameters and inputs may be set
+    assert_eq!(f.set1(k, 12.0), OK);
+    assert_eq!(f.set1(y, 0.1), OK);
+
+    // InitializationMode
+    assert_eq!(f.setup(0.0), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.setup(0.0), ERROR);
+    f.expect_error(&[
+        "fmi2SetupExperiment: illegal call sequence: called in state InitializationMode",
+    ]);
+    assert_eq!(f.enter(), ERROR);
+    f.expect_error(&["fmi2EnterInitializationMode: illegal call sequence"]);
+    assert_eq!(f.step(0.0, TS), ERROR);
+    f.expect_error(&["fmi2DoStep: illegal call sequence: called in state InitializationMode"]);
+    assert_eq!(f.get(k), 12.0);
+    assert_eq!(f.get(y), 0.1);
+    assert_eq!(f.get(u), 0.0, "no controller yet: u is 0");
+
+    // StepComplete
+    assert_eq!(f.exit(), OK);
+    assert_eq!(f.set1(k, 13.0), ERROR);
+    f.expect_error(&[
+        "'k'",
+        "is a fixed parameter and can only be set before fmi2ExitInitializationMode",
+    ]);
+    assert_eq!(f.set_int(FILTER_ORDER, 1), ERROR);
+    f.expect_error(&["'filter_order'", "is a fixed parameter"]);
+    assert_eq!(f.set1(u, 0.5), ERROR);
+    f.expect_error(&["'u'", "is an output and can never be set"]);
+    assert_eq!(f.set1(vr("x_hat[1]"), 0.5), ERROR);
+    f.expect_error(&["'x_hat[1]'", "is an output and can never be set"]);
+    assert_eq!(f.get(k), 12.0);
+    assert_eq!(f.set1(y, 0.2), OK);
+    assert_eq!(f.step(0.0, TS), OK);
+    assert_eq!(f.step(TS, -TS), ERROR);
+    f.expect_error(&["communicationStepSize = -0.001 finite and > 0"]);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&[
+        "fmi2ExitInitializationMode: illegal call sequence: called in state StepComplete",
+    ]);
+
+    // Terminated
+    assert_eq!(unsafe { fmi2Terminate(f.c) }, OK);
+    assert_eq!(f.step(TS, TS), ERROR);
+    f.expect_error(&["fmi2DoStep: illegal call sequence: called in state Terminated"]);
+    assert_eq!(f.set1(y, 0.3), ERROR);
+    f.expect_error(&["fmi2SetReal: illegal call sequence: called in state Terminated"]);
+    let _ = f.get(u); // reading is allowed
+
+    // Reset: Instantiated again, usable
+    assert_eq!(unsafe { fmi2Reset(f.c) }, OK);
+    assert_eq!(f.step(0.0, TS), ERROR);
+    f.expect_error(&["called in state Instantiated"]);
+    f.init();
+    assert_eq!(f.step(0.0, TS), OK);
+    assert!(f.errors().is_empty());
+}
+
+// ------------------------------------------------------------------ refusals
+
+#[test]
+fn controller_specific_refusals_at_set_leave_the_value() {
+    let f = Fmu::new();
+    let (k, ts, bw, y) = (
+        vr("k"),
+        vr("sample_period"),
+        vr("observer_bandwidth"),
+        vr("y"),
+    );
+    assert_eq!(f.setup(0.0), OK);
+    assert_eq!(f.enter(), OK);
+    for (vr_, name, bad, msg) in [
+        (k, "k", 0.0, "k[1] must be > 0, got 0"),
+        (k, "k", -1.5, "k[1] must be > 0, got -1.5"),
+        (ts, "sample_period", 0.0, "sample_period must be > 0, got 0"),
+        (
+            ts,
+            "sample_period",
+            -1e-3,
+            "sample_period must be > 0, got -0.001",
+        ),
+        (
+            bw,
+            "observer_bandwidth",
+            0.0,
+            "observer_bandwidth must be > 0, got 0",
+        ),
+        (
+            bw,
+            "observer_bandwidth",
+            -35.0,
+            "observer_bandwidth must be > 0, got -35",
+        ),
+    ] {
+        let before = f.get(vr_);
+        assert_eq!(f.set1(vr_, bad), ERROR);
+        f.expect_error(&[
+            "fmi2SetReal: value",
+            &format!("for variable '{name}' (vr {vr_}) refused: {msg}; nothing was set"),
+        ]);
+        assert_eq!(f.get(vr_).to_bits(), before.to_bits());
+    }
+    // two-phase: a valid first element is not applied when the second is refused
+    assert_eq!(f.set(&[y, k], &[0.7, 0.0]), ERROR);
+    f.expect_error(&["k[1] must be > 0"]);
+    assert_eq!(f.get(y), 0.0);
+
+    for (vr_, name, bad, msg) in [
+        (
+            FILTER_ORDER,
+            "filter_order",
+            5,
+            "filter_order must be 0..=4, got 5",
+        ),
+        (
+            FILTER_ORDER,
+            "filter_order",
+            -1,
+            "filter_order must be 0..=4, got -1",
+        ),
+        (
+            OBSERVER_DESIGN,
+            "observer_design",
+            3,
+            "observer_design must be 0, 1 or 2, got 3",
+        ),
+        (
+            OBSERVER_DESIGN,
+            "observer_design",
+            -1,
+            "observer_design must be 0, 1 or 2, got -1",
+        ),
+    ] {
+        let before = f.get_int(vr_);
+        assert_eq!(f.set_int(vr_, bad), ERROR);
+        f.expect_error(&[
+            "fmi2SetInteger: value",
+            &format!("for variable '{name}' (vr {vr_}) refused: {msg}; nothing was set"),
+        ]);
+        assert_eq!(f.get_int(vr_), before);
+    }
+    // the same refusals in Instantiated (before any experiment)
+    let g = Fmu::new();
+    assert_eq!(g.set1(k, 0.0), ERROR);
+    g.expect_error(&["k[1] must be > 0, got 0"]);
+    assert_eq!(g.set_int(FILTER_ORDER, 5), ERROR);
+    g.expect_error(&["filter_order must be 0..=4, got 5"]);
+
+    // nothing of it stuck: the instance runs exactly as a fresh one
+    assert_eq!(f.exit(), OK);
+    let twin = Fmu::new();
+    twin.init();
+    let (mut t1, mut t2) = (0.0, 0.0);
+    assert_eq!(
+        run_cycles(&f, 0, 100, &mut t1, inputs),
+        run_cycles(&twin, 0, 100, &mut t2, inputs)
+    );
+}
+
+/// The index (0-based) of a row of B that is zero (the companion form has three).
+fn zero_row_of_b(f: &Fmu) -> usize {
+    (1..=4)
+        .find(|&i| f.get(vr(&format!("B[{i},1]"))) == 0.0)
+        .expect("a zero row of B")
+}
+
+#[test]
+fn design_failure_at_exit_is_logged_and_rolled_back() {
+    let twin = Fmu::new();
+    twin.init();
+    let (mut t_twin, mut t) = (0.0, 0.0);
+    let reference = run_cycles(&twin, 0, 100, &mut t_twin, inputs);
+
+    let f = Fmu::new();
+    assert_eq!(f.setup(0.0), OK);
+    assert_eq!(f.enter(), OK);
+    let u_min = vr("u_min");
+
+    // u_min >= u_max
+    assert_eq!(f.set1(u_min, 1.0), OK);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&[
+        "fmi2ExitInitializationMode: invalid design specification: u_min[1] = 1 must be below u_max[1] = 0.94",
+    ]);
+    // still in InitializationMode: no step, but the parameters can be fixed
+    assert_eq!(f.step(0.0, TS), ERROR);
+    f.expect_error(&["called in state InitializationMode"]);
+    assert_eq!(f.set1(u_min, 0.94), OK);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&["u_min[1] = 0.94 must be below u_max[1] = 0.94"]);
+    assert_eq!(f.set1(u_min, -0.94), OK);
+
+    // A_m off the range of B: matching condition (9)
+    let i = zero_row_of_b(&f);
+    let am = vr(&format!("A_m[{i},{i}]"));
+    let am0 = f.get(am);
+    assert_eq!(f.set1(am, am0 + 1.0), OK);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&[
+        "fmi2ExitInitializationMode: matching condition (9) A_m - A = B M does not hold: relative residual",
+    ]);
+    assert_eq!(f.set1(am, am0), OK);
+
+    // B_m off the range of B: matching condition (10)
+    let bm = vr(&format!("B_m[{i},1]"));
+    assert_eq!(f.set1(bm, 1.0), OK);
+    assert_eq!(f.exit(), ERROR);
+    f.expect_error(&["matching condition (10) B_m = B N does not hold"]);
+    assert_eq!(f.set1(bm, 0.0), OK);
+
+    // fixed: the instance initializes and runs exactly as one that never failed
+    assert_eq!(f.exit(), OK, "{:?}", f.errors());
+    assert_eq!(run_cycles(&f, 0, 100, &mut t, inputs), reference);
+    assert!(f.errors().is_empty());
+}
+
+#[test]
+fn do_step_at_the_wrong_time_names_both_times() {
+    let f = Fmu::new();
+    f.init();
+    assert_eq!(f.step(0.0, TS), OK);
+    assert_eq!(f.step(0.5, TS), ERROR);
+    f.expect_error(&[
+        "fmi2DoStep: step [0.5, 0.5 + 0.001) failed",
+        "currentCommunicationPoint 0.5 does not match the controller time 0.001",
+        "the instance is now in state Error",
+    ]);
+    // in Error: no step, reading allowed, reset recovers
+    assert_eq!(f.step(TS, TS), ERROR);
+    f.expect_error(&["fmi2DoStep: illegal call sequence: called in state Error"]);
+    let _ = f.output_bits();
+    assert_eq!(unsafe { fmi2Reset(f.c) }, OK);
+    f.init();
+    // repeating a step (t behind the controller time) is refused as well
+    assert_eq!(f.step(0.0, TS), OK);
+    assert_eq!(f.step(0.0, TS), ERROR);
+    f.expect_error(&["currentCommunicationPoint 0 does not match the controller time 0.001"]);
+}
+
+#[test]
+fn non_finite_input_is_refused_and_changes_nothing() {
+    let (a, b) = (Fmu::new(), Fmu::new());
+    a.init();
+    b.init();
+    let (y, um) = (vr("y"), vr("u_m"));
+    let (mut ta, mut tb) = (0.0, 0.0);
+    assert_eq!(
+        run_cycles(&a, 0, 50, &mut ta, inputs),
+        run_cycles(&b, 0, 50, &mut tb, inputs)
+    );
+    let before = a.serialize();
+    for (vals, what) in [
+        ([f64::NAN, 0.3], "value NaN for variable 'y'"),
+        ([f64::INFINITY, 0.3], "value inf for variable 'y'"),
+        ([0.3, f64::NEG_INFINITY], "value -inf for variable 'u_m'"),
+    ] {
+        assert_eq!(a.set(&[y, um], &vals), ERROR);
+        a.expect_error(&[what, "refused: not finite; nothing was set"]);
+        assert_eq!(a.serialize(), before, "a refused value changed the state");
+    }
+    // the next valid cycles continue exactly as the twin that never saw the bad values
+    assert_eq!(
+        run_cycles(&a, 50, 100, &mut ta, inputs),
+        run_cycles(&b, 50, 100, &mut tb, inputs)
+    );
+    assert!(a.errors().is_empty());
+}
+
+// ------------------------------------------------------------------ FMU state
+
+#[test]
+fn fmu_state_get_set_and_serialization_round_trips_are_bit_exact() {
+    let a = Fmu::new();
+    a.init();
+    let mut t = 0.0;
+    run_cycles(&a, 0, 150, &mut t, inputs);
+    // snapshot at a pending sample with this sample's inputs already set
+    let (yk, umk) = inputs(150);
+    assert_eq!(a.set(&[vr("y"), vr("u_m")], &[yk, umk]), OK);
+    let t_snap = t;
+    let s = a.get_state();
+    let blob = a.serialize_state(s);
+    let original = run_cycles(&a, 150, 200, &mut t, inputs);
+
+    // fmi2SetFMUstate on the same instance
+    a.set_state(s);
+    let mut t2 = t_snap;
+    assert_eq!(run_cycles(&a, 150, 200, &mut t2, inputs), original);
+    a.free_state(s);
+
+    // DeSerialize into the same instance
+    a.restore(&blob);
+    let mut t3 = t_snap;
+    assert_eq!(run_cycles(&a, 150, 200, &mut t3, inputs), original);
+
+    // DeSerialize into a fresh instance (never initialized)
+    let b = Fmu::new();
+    b.restore(&blob);
+    assert_eq!(b.serialize(), blob, "re-serializing gives the same bytes");
+    let mut t4 = t_snap;
+    assert_eq!(run_cycles(&b, 150, 200, &mut t4, inputs), original);
+    assert!(a.errors().is_empty() && b.errors().is_empty());
+
+    // between samples (h = 0.4 ms): the held u and the sample phase survive the trip
+    let c = Fmu::new();
+    c.init();
+    let mut tc = 0.0;
+    run_cycles(&c, 0, 10, &mut tc, inputs);
+    assert_eq!(c.step(tc, 0.4e-3), OK);
+    tc += 0.4e-3;
+    let mid = c.serialize();
+    let d = Fmu::new();
+    d.restore(&mid);
+    for f in [&c, &d] {
+        assert_eq!(f.step(tc, 0.6e-3), OK);
+    }
+    let mut t_next = [tc + 0.6e-3; 2];
+    assert_eq!(
+        run_cycles(&c, 11, 200, &mut t_next[0], inputs),
+        run_cycles(&d, 11, 200, &mut t_next[1], inputs)
+    );
+}
+
+#[test]
+fn fmu_state_of_an_uninitialized_instance_keeps_its_parameters() {
+    let a = Fmu::new();
+    assert_eq!(a.set1(vr("k"), 20.0), OK);
+    assert_eq!(a.set_int(FILTER_ORDER, 1), OK);
+    let blob = a.serialize();
+    let b = Fmu::new();
+    b.restore(&blob);
+    for f in [&a, &b] {
+        f.init();
+        assert_eq!(f.get(vr("k")), 20.0);
+        assert_eq!(f.get_int(FILTER_ORDER), 1);
+    }
+    let (mut ta, mut tb) = (0.0, 0.0);
+    assert_eq!(
+        run_cycles(&a, 0, 200, &mut ta, inputs),
+        run_cycles(&b, 0, 200, &mut tb, inputs)
+    );
+}
+
+#[test]
+fn truncated_or_corrupted_blobs_are_refused() {
+    let a = Fmu::new();
+    a.init();
+    let mut t = 0.0;
+    run_cycles(&a, 0, 20, &mut t, inputs);
+    let blob = a.serialize();
+    let check = |bytes: &[u8], needle: &str| {
+        let (st, s) = a.deserialize(bytes);
+        assert_eq!(st, ERROR);
+        assert!(s.is_null(), "nothing is allocated on refusal");
+        a.expect_error(&["fmi2DeSerializeFMUstate", needle]);
+        assert_eq!(a.serialize(), blob, "a refused blob changed the instance");
+    };
+    check(&[], "truncated FMU state: 0 bytes");
+    check(&blob[..10], "truncated FMU state: 10 bytes");
+    check(&blob[..blob.len() / 2], "truncated");
+    check(
+        &blob[..blob.len() - 1],
+        "truncated FMU state: header announces",
+    );
+    let mut longer = blob.clone();
+    longer.push(0);
+    check(&longer, "1 trailing bytes");
+    let mut flipped = blob.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x10;
+    check(&flipped, "corrupted FMU state: checksum mismatch");
+    let mut magic = blob.clone();
+    magic[0] = b'X';
+    check(&magic, "bad magic bytes");
+
+    // a well-formed envelope (valid checksum) whose payload does not design: u_max = -0.94
+    let recrc = |mut b: Vec<u8>| {
+        let n = b.len() - 4;
+        let crc = fmi_layer::envelope::crc32(&b[..n]);
+        b[n..].copy_from_slice(&crc.to_le_bytes());
+        b
+    };
+    let pat = 0.94f64.to_bits().to_le_bytes();
+    let hits: Vec<usize> = (0..blob.len() - 8)
+        .filter(|&i| blob[i..i + 8] == pat)
+        .collect();
+    assert_eq!(hits.len(), 1, "u_max appears once in the blob");
+    let mut bad = blob.clone();
+    bad[hits[0]..hits[0] + 8].copy_from_slice(&(-0.94f64).to_bits().to_le_bytes());
+    check(
+        &recrc(bad),
+        "the model refused the FMU state payload: serialized parameters no longer design: invalid design specification: u_min[1] = -0.94 must be below u_max[1] = -0.94",
+    );
+    // a payload cut short inside a well-formed envelope
+    let mut short = blob[..blob.len() - 4 - 8].to_vec();
+    let g = guid().len();
+    let len_at = 8 + 4 + 4 + g;
+    let plen = u64::from_le_bytes(short[len_at..len_at + 8].try_into().unwrap());
+    short[len_at..len_at + 8].copy_from_slice(&(plen - 8).to_le_bytes());
+    short.extend_from_slice(&[0; 4]);
+    check(&recrc(short), "the model refused the FMU state payload");
+
+    // the untouched blob is still accepted
+    a.restore(&blob);
+    let mut t2 = t;
+    let b = Fmu::new();
+    b.restore(&blob);
+    let mut t3 = t;
+    assert_eq!(
+        run_cycles(&a, 20, 50, &mut t2, inputs),
+        run_cycles(&b, 20, 50, &mut t3, inputs)
+    );
+}
+
+// ------------------------------------------------------------------ reset, instances
+
+#[test]
+fn reset_returns_to_a_fresh_instance() {
+    let a = Fmu::new();
+    assert_eq!(a.set1(vr("k"), 20.0), OK);
+    assert_eq!(a.set_int(FILTER_ORDER, 1), OK);
+    assert_eq!(a.setup(0.5), OK);
+    assert_eq!(a.enter(), OK);
+    assert_eq!(a.exit(), OK);
+    let mut t = 0.5;
+    run_cycles(&a, 0, 100, &mut t, |k| (inputs(k).0 * 3.0, 0.2));
+    assert_eq!(unsafe { fmi2Reset(a.c) }, OK);
+    // parameters back to their start values, and the start time back to 0
+    assert_eq!(a.enter(), OK);
+    assert_eq!(a.get(vr("k")), 10.0);
+    assert_eq!(a.get_int(FILTER_ORDER), 2);
+    assert_eq!(a.get(vr("y")), 0.0);
+    assert_eq!(a.get(vr("u_m")), 0.0);
+    assert_eq!(a.exit(), OK);
+    let fresh = Fmu::new();
+    fresh.init();
+    let (mut ta, mut tb) = (0.0, 0.0);
+    assert_eq!(
+        run_cycles(&a, 0, 200, &mut ta, inputs),
+        run_cycles(&fresh, 0, 200, &mut tb, inputs)
+    );
+    assert_eq!(a.serialize(), fresh.serialize());
+}
+
+#[test]
+fn interleaved_instances_are_independent() {
+    let other = |k: usize| {
+        let (y, um) = inputs(k + 17);
+        (-2.0 * y, 0.5 * um - 0.02)
+    };
+    // solo runs
+    let solo_a = Fmu::new();
+    solo_a.init();
+    let solo_b = Fmu::new();
+    assert_eq!(solo_b.set1(vr("k"), 25.0), OK);
+    solo_b.init();
+    let (mut t1, mut t2) = (0.0, 0.0);
+    let ra = run_cycles(&solo_a, 0, 200, &mut t1, inputs);
+    let rb = run_cycles(&solo_b, 0, 200, &mut t2, other);
+    drop((solo_a, solo_b));
+
+    // interleaved, call by call
+    let a = Fmu::new();
+    let b = Fmu::new();
+    assert_eq!(b.set1(vr("k"), 25.0), OK);
+    a.init();
+    b.init();
+    let (y, um) = (vr("y"), vr("u_m"));
+    let mut t = 0.0;
+    for k in 0..200 {
+        let (ya, uma) = inputs(k);
+        let (yb, umb) = other(k);
+        assert_eq!(a.set1(y, ya), OK);
+        assert_eq!(b.set1(y, yb), OK);
+        assert_eq!(b.set1(um, umb), OK);
+        assert_eq!(a.set1(um, uma), OK);
+        let (oa, ob) = (a.output_bits(), b.output_bits());
+        assert_eq!(oa, ra[k], "instance a, cycle {k}");
+        assert_eq!(ob, rb[k], "instance b, cycle {k}");
+        assert_eq!(b.step(t, TS), OK);
+        assert_eq!(a.step(t, TS), OK);
+        t += TS;
+    }
+    assert_ne!(ra, rb);
+}
+
+// ------------------------------------------------------------------ timing semantics
+
+#[test]
+fn u_at_a_pending_sample_depends_on_u_m_but_not_on_y() {
+    let f = Fmu::new();
+    f.init();
+    let (y, um, u) = (vr("y"), vr("u_m"), vr("u"));
+    let mut t = 0.0;
+    run_cycles(&f, 0, 20, &mut t, inputs);
+    // t = 20 ms: a pending sample
+    let (yk, umk) = inputs(20);
+    assert_eq!(f.set(&[y, um], &[yk, umk]), OK);
+    let u0 = f.get(u);
+    assert!(u0.abs() < 0.94, "u is not saturated here: {u0}");
+    assert_eq!(f.set1(y, 1e3), OK);
+    assert_eq!(
+        f.get(u).to_bits(),
+        u0.to_bits(),
+        "u depends on the y just set"
+    );
+    assert_eq!(f.set1(y, -1e3), OK);
+    assert_eq!(
+        f.get(u).to_bits(),
+        u0.to_bits(),
+        "u depends on the y just set"
+    );
+    assert_eq!(f.set1(um, umk + 1e-4), OK);
+    let u1 = f.get(u);
+    assert_ne!(
+        u1.to_bits(),
+        u0.to_bits(),
+        "u does not follow the u_m just set"
+    );
+    // and back
+    assert_eq!(f.set1(um, umk), OK);
+    assert_eq!(f.get(u).to_bits(), u0.to_bits());
+    assert_eq!(f.set1(y, yk), OK);
+
+    // the doStep latches u_k and then consumes y: y(t_k) shows in u at t_(k+1)
+    let g = Fmu::new();
+    g.init();
+    let mut tg = 0.0;
+    run_cycles(&g, 0, 20, &mut tg, inputs);
+    assert_eq!(g.set(&[y, um], &[yk + 0.01, umk]), OK);
+    assert_eq!(g.get(u).to_bits(), u0.to_bits());
+    for x in [&f, &g] {
+        assert_eq!(x.step(t, TS), OK);
+        assert_eq!(x.set(&[y, um], &[inputs(21).0, inputs(21).1]), OK);
+    }
+    assert_ne!(
+        f.get(u).to_bits(),
+        g.get(u).to_bits(),
+        "y(t_k) reaches u_(k+1)"
+    );
+
+    // between samples u is held: neither u_m nor y changes it
+    let t_now = t + TS;
+    assert_eq!(f.step(t_now, 0.5e-3), OK);
+    let held = f.get(u);
+    assert_eq!(f.set(&[y, um], &[0.3, 0.4]), OK);
+    assert_eq!(
+        f.get(u).to_bits(),
+        held.to_bits(),
+        "u changed between samples"
+    );
+}
+
+/// Outputs at the sample instants of a run at h = T_s with the inputs of `inputs`.
+fn reference_run(n: usize) -> Vec<Vec<u64>> {
+    let f = Fmu::new();
+    f.init();
+    let mut t = 0.0;
+    run_cycles(&f, 0, n, &mut t, inputs)
+}
+
+#[test]
+fn quarter_sample_steps_match_whole_sample_steps() {
+    let n = 100;
+    let reference = reference_run(n);
+    let f = Fmu::new();
+    f.init();
+    let (y, um, u) = (vr("y"), vr("u_m"), vr("u"));
+    let h = TS / 4.0;
+    let mut t = 0.0;
+    let mut us = Vec::new();
+    for (k, expected) in reference.iter().enumerate() {
+        let (yk, umk) = inputs(k);
+        for j in 0..4 {
+            // the inputs are held constant within each ms
+            assert_eq!(f.set(&[y, um], &[yk, umk]), OK);
+            if j == 0 {
+                assert_eq!(&f.output_bits(), expected, "sample {k}");
+            }
+            us.push(f.get(u).to_bits());
+            assert_eq!(f.step(t, h), OK, "{:?}", f.errors());
+            t += h;
+        }
+    }
+    // u changes only at every 4th communication point
+    let changes: Vec<usize> = (1..us.len()).filter(|&i| us[i] != us[i - 1]).collect();
+    assert!(changes.iter().all(|i| i % 4 == 0), "{changes:?}");
+    assert!(changes.len() > n / 2, "u hardly changes: {changes:?}");
+}
+
+#[test]
+fn five_samples_per_step_match_five_single_steps() {
+    let (y, um) = (vr("y"), vr("u_m"));
+    let a = Fmu::new();
+    let b = Fmu::new();
+    a.init();
+    b.init();
+    let (mut ta, mut tb) = (0.0, 0.0);
+    for j in 0..40 {
+        // inputs held over each 5 ms
+        let (yj, umj) = inputs(5 * j);
+        for f in [&a, &b] {
+            assert_eq!(f.set(&[y, um], &[yj, umj]), OK);
+        }
+        assert_eq!(a.output_bits(), b.output_bits(), "at {j} x 5 ms");
+        assert_eq!(a.step(ta, 5.0 * TS), OK, "{:?}", a.errors());
+        ta += 5.0 * TS;
+        for _ in 0..5 {
+            assert_eq!(b.step(tb, TS), OK);
+            tb += TS;
+        }
+    }
+    // the outputs cover the whole controller state (x_hat, e_hat, sigma, x_m)
+    assert_eq!(a.output_bits(), b.output_bits());
+}
+
+#[test]
+fn communication_points_between_samples_land_back_on_the_grid() {
+    let n = 100;
+    let reference = reference_run(n);
+    let f = Fmu::new();
+    f.init();
+    let (y, um, u) = (vr("y"), vr("u_m"), vr("u"));
+    let mut t = 0.0;
+    for (k, expected) in reference.iter().enumerate() {
+        let (yk, umk) = inputs(k);
+        assert_eq!(f.set(&[y, um], &[yk, umk]), OK);
+        assert_eq!(&f.output_bits(), expected, "sample {k}");
+        let uk = f.get(u);
+        assert_eq!(f.step(t, 0.4e-3), OK, "{:?}", f.errors());
+        t += 0.4e-3;
+        // off the grid: wild inputs change nothing, u is held
+        assert_eq!(f.set(&[y, um], &[50.0 + k as f64, -7.0]), OK);
+        assert_eq!(f.get(u).to_bits(), uk.to_bits(), "u not held at {t}");
+        assert_eq!(f.step(t, 0.6e-3), OK, "{:?}", f.errors());
+        t += 0.6e-3;
+    }
+    // also with a start time off zero: the grid is start + k T_s
+    let g = Fmu::new();
+    assert_eq!(g.setup(2.5), OK);
+    assert_eq!(g.enter(), OK);
+    assert_eq!(g.exit(), OK);
+    let mut tg = 2.5;
+    assert_eq!(run_cycles(&g, 0, n, &mut tg, inputs), reference);
+}
+
+#[test]
+fn model_structure_u_depends_on_u_m_only() {
+    let d = desc();
+    let idx = |name: &str| d.index_of(name).unwrap();
+    let out_idx: Vec<usize> = d
+        .variables
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Output)
+        .map(|(i, _)| i)
+        .collect();
+    let listed: Vec<usize> = d.outputs.iter().map(|o| o.variable).collect();
+    assert_eq!(listed, out_idx, "every output listed once, in order");
+    assert!(out_idx.len() > 10);
+    for o in &d.outputs {
+        let name = &d.variables[o.variable].name;
+        if name == "u" {
+            assert_eq!(o.depends_on, Some(vec![idx("u_m")]), "{name}");
+        } else {
+            assert_eq!(o.depends_on, Some(vec![]), "{name}");
+        }
+    }
+    // the GUID the binary checks is the one of this description
+    let (c, sink) = instantiate(None, &d.guid, false);
+    assert!(!c.is_null());
+    drop(Fmu { c, sink });
+}
