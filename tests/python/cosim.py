@@ -29,6 +29,16 @@ Both take the system as plain data:
 ``log``
     names to record after every step (default: every Real output of every slave).
 
+Direct feedthrough: libcosim's fixed-step algorithm reads every output once, after each
+step, and applies exogenous inputs when the next step commences. So where an output that
+feeds a connection depends directly (modelDescription ``<Outputs>`` dependencies) on an
+exogenous input that varies in time, or on the target of an earlier connection, libcosim
+applies the change one step later than :func:`run_fmpy`. :func:`run_libcosim` refuses
+such a setup (:func:`feedthrough_conflicts` names the pairs) instead of silently
+disagreeing; constant exogenous inputs are fine (they are set during initialization).
+The UdeSmcController's ``u`` depends directly on ``u_m``, so a time-varying reference
+can only be compared between the masters through ``run_fmpy``.
+
 Time is handled as libcosim handles it: the step is an integer number of nanoseconds
 ``h_ns``, and ``doStep`` gets ``t_k = (k * h_ns) / 1e9`` and ``h = h_ns / 1e9``, so the
 two masters pass bit-identical times to the FMUs.
@@ -63,6 +73,17 @@ class Var:
     vr: int
     type: str  # "Real", "Integer", "Boolean", "String"
     causality: str
+
+
+def direct_dependencies(fmu_path: str) -> dict[str, list[str]]:
+    """Output name -> names it depends on directly (``<Outputs>``); ``None`` entries
+    ("depends on everything") become every input of the FMU."""
+    md = read_model_description(fmu_path)
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    return {
+        o.variable.name: inputs if o.dependencies is None else [d.name for d in o.dependencies]
+        for o in md.outputs
+    }
 
 
 def variables(fmu_path: str) -> dict[str, Var]:
@@ -228,6 +249,27 @@ def _fmpy_exchange(fmus, system: _System, t: float) -> None:
         _fmpy_set(fmus[s_to], v_to, _fmpy_get(fmus[s_from], v_from))
 
 
+def feedthrough_conflicts(
+    slaves: Mapping[str, str],
+    connections: Sequence[tuple[str, str]],
+    inputs: Mapping[str, Value] | None = None,
+) -> list[tuple[str, str]]:
+    """(input, output) pairs where libcosim and :func:`run_fmpy` would differ: a
+    connection source that depends directly on a time-varying exogenous input, or on
+    the target of an earlier connection (see the module docstring)."""
+    deps = {s: direct_dependencies(p) for s, p in slaves.items()}
+    varying = [k for k, v in (inputs or {}).items() if callable(v)]
+    conflicts = []
+    for i, (source, _) in enumerate(connections):
+        s, name = _split(source)
+        direct = {f"{s}.{d}" for d in deps[s].get(name, [])}
+        earlier = [target for _, target in connections[:i]]
+        for cause in varying + earlier:
+            if cause in direct:
+                conflicts.append((cause, source))
+    return conflicts
+
+
 def run_libcosim(
     slaves: Mapping[str, str],
     connections: Sequence[tuple[str, str]],
@@ -249,6 +291,12 @@ def run_libcosim(
     system = _System(slaves, connections, parameters, inputs, log)
     h_ns = _step_ns(h)
     n = _steps(h_ns, t_end)
+    conflicts = feedthrough_conflicts(slaves, connections, inputs)
+    if conflicts:
+        raise ValueError(
+            "libcosim would apply these one step late (direct feedthrough at a "
+            f"communication point): {conflicts}"
+        )
 
     log_output_level(CosimLogLevel.WARNING)
     execution = CosimExecution.from_step_size(step_size=h_ns)
@@ -292,7 +340,8 @@ def run_libcosim(
     for (s_from, v_from), (s_to, v_to) in system.connections:
         if v_from.type != v_to.type:
             raise ValueError(f"cannot connect {v_from.type} to {v_to.type}")
-        if not connect[v_from.type](index[s_from], v_from.vr, index[s_to], v_to.vr):
+        # These return libcosim's status code (0 = success), unlike the boolean setters.
+        if connect[v_from.type](index[s_from], v_from.vr, index[s_to], v_to.vr) != 0:
             raise RuntimeError(f"libcosim refused {s_from}.{v_from.name} -> {s_to}.{v_to.name}")
 
     manipulator = None
@@ -371,11 +420,28 @@ def max_abs_difference(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray])
     return max(float(np.max(np.abs(a[k] - b[k]))) for k in keys)
 
 
+def max_scaled_difference(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> float:
+    """Largest ``max|a - b| / max(1, max|a|)`` over the shared signals: an absolute
+    difference for signals of order one, a relative one for large signals (an internal
+    sliding variable of order 1e4 differs in its last bits between the two masters,
+    which pass the FMUs step sizes that differ by rounding)."""
+    keys = set(a) & set(b)
+    if not keys or set(a) != set(b):
+        raise ValueError(f"results log different signals: {sorted(set(a) ^ set(b))}")
+    return max(
+        float(np.max(np.abs(a[k] - b[k])) / max(1.0, float(np.max(np.abs(a[k])))))
+        for k in keys
+    )
+
+
 __all__ = [
     "CLOSED_LOOP",
     "Var",
     "closed_loop",
+    "direct_dependencies",
+    "feedthrough_conflicts",
     "max_abs_difference",
+    "max_scaled_difference",
     "real_outputs",
     "run_fmpy",
     "run_libcosim",

@@ -49,10 +49,31 @@ def test_bad_names_are_refused(plant_fmu):
 
 
 def test_closed_loop_masters_agree(controller_fmu, plant_fmu):
-    h = 1e-3
-    common = dict(h=h, t_end=1.0, u_m=lambda t: 0.5 if t >= 0.1 else 0.0, d=0.0)
+    """Constant reference, time-varying plant disturbance: the masters agree."""
+    common = dict(h=1e-3, t_end=1.0, u_m=0.5, d=lambda t: 0.05 * math.sin(20 * t))
     a = cosim.closed_loop(cosim.run_fmpy, str(controller_fmu), str(plant_fmu), **common)
     b = cosim.closed_loop(cosim.run_libcosim, str(controller_fmu), str(plant_fmu), **common)
     assert np.all(np.isfinite(a["controller.u"]))
-    assert np.max(np.abs(a["controller.u"])) > 0
-    assert cosim.max_abs_difference(a, b) < 1e-9
+    assert np.max(np.abs(a["controller.u"])) > 1e-3
+    assert np.max(np.abs(a["plant.q_l"])) > 1e-3
+    # The loop signals agree absolutely; the large internal ones (sigma ~ 1e4) relatively.
+    for k in ["controller.u", "plant.y", "plant.q_l", "plant.q_m"]:
+        assert np.max(np.abs(a[k] - b[k])) < 1e-9, k
+    assert cosim.max_scaled_difference(a, b) < 1e-9
+
+
+def test_libcosim_refuses_a_time_varying_input_with_feedthrough(controller_fmu, plant_fmu):
+    deps = cosim.direct_dependencies(str(controller_fmu))
+    step = lambda t: 0.5 if t >= 0.1 else 0.0  # noqa: E731
+    slaves = {"controller": str(controller_fmu), "plant": str(plant_fmu)}
+    conflicts = cosim.feedthrough_conflicts(slaves, cosim.CLOSED_LOOP, {"controller.u_m": step})
+    if "u_m" in deps.get("u", []):
+        assert conflicts == [("controller.u_m", "controller.u")]
+        with pytest.raises(ValueError, match="one step late"):
+            cosim.closed_loop(
+                cosim.run_libcosim, str(controller_fmu), str(plant_fmu), h=1e-3, t_end=0.2, u_m=step
+            )
+    else:
+        assert conflicts == []
+    # A constant reference is set during initialization: no conflict.
+    assert cosim.feedthrough_conflicts(slaves, cosim.CLOSED_LOOP, {"controller.u_m": 0.5}) == []
