@@ -1,1 +1,541 @@
-//! Mock HIL (in progress).
+//! A test double of Quanser's HIL C API (`libhil.so`), for `flexjoint-run`'s tests.
+//!
+//! It implements the subset the runner uses (`hil_open`, `hil_close`,
+//! `hil_set_card_specific_options`, `hil_set_encoder_quadrature_mode`,
+//! `hil_set_encoder_counts`, `hil_read_encoder`, `hil_write_analog`,
+//! `hil_set_analog_output_ranges`, `hil_watchdog_set_analog_expiration_state`,
+//! `hil_watchdog_start`, `hil_watchdog_reload`, `hil_watchdog_stop`,
+//! `hil_watchdog_clear`, `msg_get_error_messageA`) with the C signatures of Quanser's
+//! `hil.h`, emulates the flexible joint behind the card with the plant FMU's physics
+//! (`flexjoint`), and records every call. Nothing of Quanser's is used or copied.
+//!
+//! Environment (read at `hil_open`):
+//!
+//! | variable | meaning | default |
+//! |---|---|---|
+//! | `MOCK_HIL_RECORD` | file to append one line per call to: `name args -> result` | no record |
+//! | `MOCK_HIL_FAIL` | `fn@N[,fn@N...]`: the N-th call (1-based) of `fn` fails with error -17 | none |
+//! | `MOCK_HIL_DELAY` | `fn@N:US[,...]`: from the N-th call of `fn` on, each call sleeps US microseconds | none |
+//! | `MOCK_HIL_CLOCK` | `wall` (physics follows the monotonic clock) or `step:DT` (each `hil_read_encoder` advances DT s) | `wall` |
+//! | `MOCK_HIL_COUNTS` | link encoder counts per revolution (4X) | 4096 |
+//! | `MOCK_HIL_MOTOR_COUNTS` | motor encoder counts per revolution | 4096 |
+//! | `MOCK_HIL_LINK_CHANNEL` / `MOCK_HIL_MOTOR_CHANNEL` | encoder channels | 0 / 1 |
+//! | `MOCK_HIL_ANALOG_CHANNEL` | the amplifier's analog output | 0 |
+//! | `MOCK_HIL_AMPS_PER_VOLT` | amplifier gain (A/V) | 1 |
+//! | `MOCK_HIL_LINK_BIAS` | `N:RAD`: from the N-th `hil_read_encoder` on, the link reads RAD more (someone pushes the link) | none |
+//!
+//! The amplifier has the 2DSFJ's 0.94 A current limit. The watchdog expires when
+//! `hil_watchdog_reload` comes later than the timeout after the previous reload (or the
+//! start): the output goes to the expiration state, the reload returns 0, and further
+//! writes fail until `hil_watchdog_clear`.
+
+#![allow(clippy::missing_safety_doc)]
+
+use std::collections::HashMap;
+use std::ffi::{CStr, c_char, c_int, c_uint, c_void};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use flexjoint::physics::{Integrator, JointParams, JointState, encoder_count};
+
+/// The error code every injected or detected failure returns.
+pub const MOCK_ERROR: c_int = -17;
+/// Error returned for a bad card handle.
+pub const BAD_CARD: c_int = -18;
+/// Error returned by writes after the watchdog expired.
+pub const WATCHDOG_EXPIRED: c_int = -19;
+
+const SUBSTEP: f64 = 1e-4;
+
+static CARD_TAG: u8 = 0;
+static STATE: Mutex<Option<Mock>> = Mutex::new(None);
+
+fn card_handle() -> *mut c_void {
+    &CARD_TAG as *const u8 as *mut c_void
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Clock {
+    Wall(Instant),
+    Step { dt: f64, now: f64 },
+}
+
+struct Mock {
+    record: Option<File>,
+    fail: Vec<(String, u64)>,
+    delay: Vec<(String, u64, u64)>,
+    calls: HashMap<&'static str, u64>,
+    clock: Clock,
+    params: JointParams,
+    state: JointState,
+    t_plant: f64,
+    integrator: Integrator,
+    current: f64,
+    amps_per_volt: f64,
+    link_ch: u32,
+    motor_ch: u32,
+    analog_ch: u32,
+    link_counts: u32,
+    motor_counts: u32,
+    offsets: HashMap<u32, i64>,
+    expiration_v: f64,
+    watchdog: Option<(f64, f64)>, // (timeout, last reload time)
+    expired: bool,
+    link_bias: Option<(u64, f64)>,
+    bias_now: f64,
+}
+
+fn env_num<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(default)
+}
+
+impl Mock {
+    fn from_env() -> Mock {
+        let record = std::env::var_os("MOCK_HIL_RECORD")
+            .and_then(|p| OpenOptions::new().create(true).append(true).open(p).ok());
+        let fail = std::env::var("MOCK_HIL_FAIL")
+            .unwrap_or_default()
+            .split(',')
+            .filter_map(|s| {
+                let (f, n) = s.trim().split_once('@')?;
+                Some((f.to_string(), n.parse().ok()?))
+            })
+            .collect();
+        let delay = std::env::var("MOCK_HIL_DELAY")
+            .unwrap_or_default()
+            .split(',')
+            .filter_map(|s| {
+                let (f, rest) = s.trim().split_once('@')?;
+                let (n, us) = rest.split_once(':')?;
+                Some((f.to_string(), n.parse().ok()?, us.parse().ok()?))
+            })
+            .collect();
+        let clock = match std::env::var("MOCK_HIL_CLOCK").ok().as_deref() {
+            Some(s) if s.starts_with("step:") => Clock::Step {
+                dt: s[5..].parse().unwrap_or(1e-3),
+                now: 0.0,
+            },
+            _ => Clock::Wall(Instant::now()),
+        };
+        Mock {
+            record,
+            fail,
+            delay,
+            calls: HashMap::new(),
+            clock,
+            params: JointParams::quanser_2dsfj(),
+            state: JointState::default(),
+            t_plant: 0.0,
+            integrator: Integrator::new(),
+            current: 0.0,
+            amps_per_volt: env_num("MOCK_HIL_AMPS_PER_VOLT", 1.0),
+            link_ch: env_num("MOCK_HIL_LINK_CHANNEL", 0),
+            motor_ch: env_num("MOCK_HIL_MOTOR_CHANNEL", 1),
+            analog_ch: env_num("MOCK_HIL_ANALOG_CHANNEL", 0),
+            link_counts: env_num("MOCK_HIL_COUNTS", 4096),
+            motor_counts: env_num("MOCK_HIL_MOTOR_COUNTS", 4096),
+            offsets: HashMap::new(),
+            expiration_v: 0.0,
+            watchdog: None,
+            expired: false,
+            link_bias: std::env::var("MOCK_HIL_LINK_BIAS").ok().and_then(|s| {
+                let (n, r) = s.split_once(':')?;
+                Some((n.trim().parse().ok()?, r.trim().parse().ok()?))
+            }),
+            bias_now: 0.0,
+        }
+    }
+
+    fn now(&self) -> f64 {
+        match self.clock {
+            Clock::Wall(t0) => t0.elapsed().as_secs_f64(),
+            Clock::Step { now, .. } => now,
+        }
+    }
+
+    fn advance(&mut self) {
+        let now = self.now();
+        while self.t_plant + SUBSTEP <= now {
+            let i = self.params.applied_current(self.current, 0.0);
+            self.integrator
+                .advance(&mut self.state, &self.params, i, SUBSTEP);
+            self.t_plant += SUBSTEP;
+        }
+    }
+
+    /// Count the call; apply an injected delay; `true` if this call must fail.
+    fn enter(&mut self, name: &'static str) -> bool {
+        let n = {
+            let c = self.calls.entry(name).or_insert(0);
+            *c += 1;
+            *c
+        };
+        let mut sleep_us = 0;
+        for (f, from, us) in &self.delay {
+            if f == name && n >= *from {
+                sleep_us = sleep_us.max(*us);
+            }
+        }
+        if sleep_us > 0 {
+            std::thread::sleep(Duration::from_micros(sleep_us));
+        }
+        self.fail.iter().any(|(f, at)| f == name && *at == n)
+    }
+
+    fn log(&mut self, line: &str) {
+        if let Some(f) = &mut self.record {
+            let _ = f.write_all(format!("{line}\n").as_bytes());
+        }
+    }
+
+    fn count(&self, ch: u32) -> i64 {
+        let (q, c) = if ch == self.link_ch {
+            (self.state.q_l + self.bias_now, self.link_counts)
+        } else if ch == self.motor_ch {
+            (self.state.q_m, self.motor_counts)
+        } else {
+            (0.0, 4096)
+        };
+        encoder_count(q, c) - self.offsets.get(&ch).copied().unwrap_or(0)
+    }
+
+    fn check_watchdog(&mut self) {
+        if let Some((timeout, last)) = self.watchdog {
+            if !self.expired && self.now() - last > timeout {
+                self.expired = true;
+                self.advance();
+                self.current = self.expiration_v * self.amps_per_volt;
+                self.log(&format!(
+                    "watchdog_expired at={:.6} output={}",
+                    self.now(),
+                    self.expiration_v
+                ));
+            }
+        }
+    }
+}
+
+/// Run `f` on the mock if the card is the open one; record `line -> result`.
+fn with_card(
+    card: *mut c_void,
+    name: &'static str,
+    f: impl FnOnce(&mut Mock) -> (String, c_int),
+) -> c_int {
+    let mut guard = STATE.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(m) = guard.as_mut() else {
+        return BAD_CARD;
+    };
+    if card != card_handle() {
+        m.log(&format!("{name} bad_card -> {BAD_CARD}"));
+        return BAD_CARD;
+    }
+    let fail = m.enter(name);
+    m.check_watchdog();
+    if fail {
+        m.log(&format!("{name} injected_failure -> {MOCK_ERROR}"));
+        return MOCK_ERROR;
+    }
+    let (args, r) = f(m);
+    m.log(&format!("{name} {args} -> {r}"));
+    r
+}
+
+unsafe fn slice<'a, T>(p: *const T, n: c_uint) -> &'a [T] {
+    if n == 0 || p.is_null() {
+        &[]
+    } else {
+        // SAFETY: the caller passes n valid elements (the HIL API contract).
+        unsafe { std::slice::from_raw_parts(p, n as usize) }
+    }
+}
+
+fn join<T: std::fmt::Display>(v: &[T]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// `t_error hil_open(const char *card_type, const char *card_identifier, t_card *card)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_open(
+    card_type: *const c_char,
+    card_identifier: *const c_char,
+    card: *mut *mut c_void,
+) -> c_int {
+    if card_type.is_null() || card_identifier.is_null() || card.is_null() {
+        return MOCK_ERROR;
+    }
+    // SAFETY: NUL-terminated strings (API contract).
+    let (ty, id) = unsafe {
+        (
+            CStr::from_ptr(card_type).to_string_lossy().into_owned(),
+            CStr::from_ptr(card_identifier)
+                .to_string_lossy()
+                .into_owned(),
+        )
+    };
+    let mut guard = STATE.lock().unwrap_or_else(|e| e.into_inner());
+    let mut m = Mock::from_env();
+    let fail = m.enter("hil_open");
+    let r = if fail {
+        MOCK_ERROR
+    } else if guard.is_some() {
+        MOCK_ERROR // already open
+    } else {
+        0
+    };
+    m.log(&format!("hil_open card_type={ty} card_id={id} -> {r}"));
+    if r == 0 {
+        // SAFETY: valid out pointer.
+        unsafe { *card = card_handle() };
+        *guard = Some(m);
+    }
+    r
+}
+
+/// `t_error hil_close(t_card card)`.
+#[unsafe(no_mangle)]
+pub extern "C" fn hil_close(card: *mut c_void) -> c_int {
+    let r = with_card(card, "hil_close", |_| (String::new(), 0));
+    if r == 0 {
+        let mut guard = STATE.lock().unwrap_or_else(|e| e.into_inner());
+        *guard = None;
+    }
+    r
+}
+
+/// `t_error hil_set_card_specific_options(t_card card, const char *options, size_t options_size)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_set_card_specific_options(
+    card: *mut c_void,
+    options: *const c_char,
+    options_size: usize,
+) -> c_int {
+    let text = if options.is_null() {
+        String::new()
+    } else {
+        // SAFETY: NUL-terminated string (API contract).
+        unsafe { CStr::from_ptr(options) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    with_card(card, "hil_set_card_specific_options", |_| {
+        (format!("options={text:?} size={options_size}"), 0)
+    })
+}
+
+/// `t_error hil_set_encoder_quadrature_mode(t_card, const t_uint32 *channels, t_uint32 n, const t_encoder_quadrature_mode *modes)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_set_encoder_quadrature_mode(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    modes: *const c_uint,
+) -> c_int {
+    // SAFETY: n elements each (API contract).
+    let (ch, md) = unsafe { (slice(channels, n), slice(modes, n)) };
+    with_card(card, "hil_set_encoder_quadrature_mode", |_| {
+        (format!("ch={} modes={}", join(ch), join(md)), 0)
+    })
+}
+
+/// `t_error hil_set_encoder_counts(t_card, const t_uint32 *channels, t_uint32 n, const t_int32 *buffer)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_set_encoder_counts(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    buffer: *const c_int,
+) -> c_int {
+    // SAFETY: n elements each (API contract).
+    let (ch, counts) = unsafe { (slice(channels, n), slice(buffer, n)) };
+    with_card(card, "hil_set_encoder_counts", |m| {
+        m.advance();
+        for (&c, &v) in ch.iter().zip(counts) {
+            m.offsets.insert(c, 0);
+            let raw = m.count(c);
+            m.offsets.insert(c, raw - i64::from(v));
+        }
+        (format!("ch={} counts={}", join(ch), join(counts)), 0)
+    })
+}
+
+/// `t_error hil_read_encoder(t_card, const t_uint32 *channels, t_uint32 n, t_int32 *buffer)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_read_encoder(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    buffer: *mut c_int,
+) -> c_int {
+    // SAFETY: n channels (API contract).
+    let ch = unsafe { slice(channels, n) };
+    with_card(card, "hil_read_encoder", |m| {
+        if let Clock::Step { dt, now } = m.clock {
+            m.clock = Clock::Step { dt, now: now + dt };
+        }
+        m.advance();
+        if let Some((from, rad)) = m.link_bias {
+            if m.calls.get("hil_read_encoder").copied().unwrap_or(0) >= from {
+                m.bias_now = rad;
+            }
+        }
+        let mut vals = Vec::with_capacity(ch.len());
+        for (i, &c) in ch.iter().enumerate() {
+            let v = m.count(c) as c_int;
+            // SAFETY: n output elements (API contract).
+            unsafe { *buffer.add(i) = v };
+            vals.push(v);
+        }
+        (
+            format!(
+                "ch={} counts={} t={:.6} q_l={:.9}",
+                join(ch),
+                join(&vals),
+                m.now(),
+                m.state.q_l
+            ),
+            0,
+        )
+    })
+}
+
+/// `t_error hil_write_analog(t_card, const t_uint32 *channels, t_uint32 n, const t_double *buffer)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_write_analog(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    buffer: *const f64,
+) -> c_int {
+    // SAFETY: n elements each (API contract).
+    let (ch, v) = unsafe { (slice(channels, n), slice(buffer, n)) };
+    with_card(card, "hil_write_analog", |m| {
+        let args = format!("ch={} v={}", join(ch), join(v));
+        if m.expired {
+            return (args, WATCHDOG_EXPIRED);
+        }
+        m.advance();
+        for (&c, &x) in ch.iter().zip(v) {
+            if c == m.analog_ch {
+                m.current = x * m.amps_per_volt;
+            }
+        }
+        (args, 0)
+    })
+}
+
+/// `t_error hil_set_analog_output_ranges(t_card, const t_uint32 *channels, t_uint32 n, const t_double *minimums, const t_double *maximums)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_set_analog_output_ranges(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    minimums: *const f64,
+    maximums: *const f64,
+) -> c_int {
+    // SAFETY: n elements each (API contract).
+    let (ch, lo, hi) = unsafe { (slice(channels, n), slice(minimums, n), slice(maximums, n)) };
+    with_card(card, "hil_set_analog_output_ranges", |_| {
+        (
+            format!("ch={} min={} max={}", join(ch), join(lo), join(hi)),
+            0,
+        )
+    })
+}
+
+/// `t_error hil_watchdog_set_analog_expiration_state(t_card, const t_uint32 *channels, t_uint32 n, const t_double *voltages)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn hil_watchdog_set_analog_expiration_state(
+    card: *mut c_void,
+    channels: *const c_uint,
+    n: c_uint,
+    voltages: *const f64,
+) -> c_int {
+    // SAFETY: n elements each (API contract).
+    let (ch, v) = unsafe { (slice(channels, n), slice(voltages, n)) };
+    with_card(card, "hil_watchdog_set_analog_expiration_state", |m| {
+        for (&c, &x) in ch.iter().zip(v) {
+            if c == m.analog_ch {
+                m.expiration_v = x;
+            }
+        }
+        (format!("ch={} v={}", join(ch), join(v)), 0)
+    })
+}
+
+/// `t_error hil_watchdog_start(t_card card, t_double timeout)`.
+#[unsafe(no_mangle)]
+pub extern "C" fn hil_watchdog_start(card: *mut c_void, timeout: f64) -> c_int {
+    with_card(card, "hil_watchdog_start", |m| {
+        m.watchdog = Some((timeout, m.now()));
+        (format!("timeout={timeout}"), 0)
+    })
+}
+
+/// `t_error hil_watchdog_reload(t_card card)`: 1 reloaded in time, 0 had expired.
+#[unsafe(no_mangle)]
+pub extern "C" fn hil_watchdog_reload(card: *mut c_void) -> c_int {
+    with_card(card, "hil_watchdog_reload", |m| {
+        let r = match m.watchdog {
+            None => MOCK_ERROR,
+            Some(_) if m.expired => 0,
+            Some((timeout, _)) => {
+                m.watchdog = Some((timeout, m.now()));
+                1
+            }
+        };
+        (String::new(), r)
+    })
+}
+
+/// `t_error hil_watchdog_stop(t_card card)`.
+#[unsafe(no_mangle)]
+pub extern "C" fn hil_watchdog_stop(card: *mut c_void) -> c_int {
+    with_card(card, "hil_watchdog_stop", |m| {
+        m.watchdog = None;
+        (String::new(), 0)
+    })
+}
+
+/// `t_error hil_watchdog_clear(t_card card)`.
+#[unsafe(no_mangle)]
+pub extern "C" fn hil_watchdog_clear(card: *mut c_void) -> c_int {
+    with_card(card, "hil_watchdog_clear", |m| {
+        m.expired = false;
+        (String::new(), 0)
+    })
+}
+
+/// `t_error msg_get_error_messageA(const char *locale, t_error error_code, char *buffer, size_t length)`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msg_get_error_messageA(
+    _locale: *const c_char,
+    error_code: c_int,
+    buffer: *mut c_char,
+    length: usize,
+) -> c_int {
+    if buffer.is_null() || length == 0 {
+        return MOCK_ERROR;
+    }
+    let text = match error_code {
+        MOCK_ERROR => "mock HIL: injected failure".to_string(),
+        BAD_CARD => "mock HIL: invalid card handle".to_string(),
+        WATCHDOG_EXPIRED => "mock HIL: the watchdog has expired".to_string(),
+        c => format!("mock HIL: error {c}"),
+    };
+    let bytes = text.as_bytes();
+    let n = bytes.len().min(length - 1);
+    // SAFETY: `length` bytes writable (API contract); n < length.
+    unsafe {
+        std::ptr::copy_nonoverlapping(bytes.as_ptr() as *const c_char, buffer, n);
+        *buffer.add(n) = 0;
+    }
+    0
+}

@@ -1,0 +1,573 @@
+//! The command line (clap, derive) and the exit codes:
+//! 0 completed, 3 safety trip (reason printed), 130 SIGINT, 143 SIGTERM,
+//! 2 bad usage or configuration, 1 anything else.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use flexjoint::physics::{JointParams, JointState};
+
+use crate::fmu::ControllerFmu;
+use crate::io::JointIo;
+use crate::io::emulated::{Disturbance, Emulated, EmulatedConfig};
+use crate::io::hil::{Hil, HilConfig};
+use crate::reference::Reference;
+use crate::runloop::{self, LoopConfig, Stop};
+use crate::{logging, rt};
+
+/// Exit code: bad usage or configuration.
+pub const EXIT_CONFIG: u8 = 2;
+/// Exit code: anything else that went wrong.
+pub const EXIT_OTHER: u8 = 1;
+
+/// Runs the UdeSmcController FMU in real time against the flexible joint: Quanser HIL
+/// hardware (`--backend hil`) or an emulated joint (the default).
+///
+/// Exit codes: 0 completed, 3 safety trip, 130 SIGINT, 143 SIGTERM, 2 bad usage or
+/// configuration, 1 anything else. Every stop drives the output to zero, stops the
+/// watchdog, closes the card and writes the log.
+#[derive(Debug, Parser)]
+#[command(
+    name = "flexjoint-run",
+    version,
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    /// `plot`; without a subcommand, run.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// The run options.
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Draw a run log the way the paper's Fig. 6 and 7 do (PNG).
+    Plot(PlotArgs),
+}
+
+/// `flexjoint-run plot LOG.csv -o run.png`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// The CSV log of a run.
+    pub log: PathBuf,
+    /// The PNG to write.
+    #[arg(short, long, default_value = "run.png")]
+    pub output: PathBuf,
+    /// Image width (px).
+    #[arg(long, default_value_t = 1400)]
+    pub width: u32,
+    /// Image height (px).
+    #[arg(long, default_value_t = 1100)]
+    pub height: u32,
+    /// A TrueType font for the labels [default: DejaVu Sans / Liberation Sans if installed].
+    #[arg(long, value_name = "FILE.ttf")]
+    pub font: Option<PathBuf>,
+}
+
+/// Which I/O backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// In-process flexible joint (the plant FMU's physics).
+    Emulated,
+    /// Quanser HIL hardware through libhil.so.
+    Hil,
+}
+
+/// Which emulated plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlantSet {
+    /// Quanser 2-DOF serial flexible joint, stage 1 (0.94 A current limit).
+    #[value(name = "quanser-2dsfj")]
+    Quanser2dsfj,
+    /// The paper's Table 1 as printed (stiff; no current limit).
+    #[value(name = "paper-table1")]
+    PaperTable1,
+}
+
+/// Options of a run.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The controller FMU.
+    #[arg(
+        long,
+        value_name = "FILE.fmu",
+        default_value = "target/fmu/UdeSmcController.fmu"
+    )]
+    pub fmu: PathBuf,
+    /// The I/O backend.
+    #[arg(long, value_enum, default_value_t = Backend::Emulated)]
+    pub backend: Backend,
+    /// Loop period (s); the FMU's sample_period is set to it.
+    #[arg(long, value_name = "S", default_value_t = 1e-3)]
+    pub period: f64,
+    /// Stop after this long (s) [default: until SIGINT/SIGTERM; required with --fast].
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Reference u_m(t): square:AMP:PERIOD, sine:AMP:HZ, step:AMP or csv:FILE.
+    #[arg(long, value_name = "SPEC", default_value = "square:0.5:10")]
+    pub reference: String,
+    /// Set an FMU parameter (repeatable), e.g. --set observer_bandwidth=30 --set filter_order=1.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// The CSV log to write.
+    #[arg(long, value_name = "FILE.csv", default_value = "flexjoint-run.csv")]
+    pub log: PathBuf,
+    /// Safety: |u| above this trips a stop (A).
+    #[arg(long, value_name = "A", default_value_t = 1.0)]
+    pub max_current: f64,
+    /// Safety: |link angle| above this trips a stop (rad).
+    #[arg(long, value_name = "RAD", default_value_t = 1.5)]
+    pub max_link_angle: f64,
+    /// Safety: |motor angle| above this trips a stop (rad; when measured).
+    #[arg(long, value_name = "RAD", default_value_t = 1.5)]
+    pub max_motor_angle: f64,
+    /// Safety: this many consecutive overruns trip a stop.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub max_overruns: u32,
+    /// SCHED_FIFO priority (1..=99), if permitted.
+    #[arg(long, value_name = "P", default_value_t = 80)]
+    pub priority: i32,
+    /// Pin the loop to this CPU.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Do not try mlockall / SCHED_FIFO.
+    #[arg(long)]
+    pub no_rt: bool,
+    /// No live status line.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Print the FMU's info messages (the controller design report).
+    #[arg(long, short)]
+    pub verbose: bool,
+
+    // ---- emulated backend
+    /// Emulated: run as an offline simulation, as fast as possible.
+    #[arg(long, help_heading = "Emulated backend")]
+    pub fast: bool,
+    /// Encoder counts per revolution (4X quadrature); 0 = ideal sensor (emulated only).
+    #[arg(long, value_name = "N", default_value_t = 4096)]
+    pub encoder_counts: u32,
+    /// Emulated: the plant parameter set.
+    #[arg(long, value_enum, default_value_t = PlantSet::Quanser2dsfj, help_heading = "Emulated backend")]
+    pub plant: PlantSet,
+    /// Emulated: amplifier current limit (A; 0 = none) [default: the plant set's].
+    #[arg(long, value_name = "A", help_heading = "Emulated backend")]
+    pub amp_limit: Option<f64>,
+    /// Emulated: std of Gaussian measurement noise on the link angle (rad).
+    #[arg(
+        long,
+        value_name = "RAD",
+        default_value_t = 0.0,
+        help_heading = "Emulated backend"
+    )]
+    pub noise_std: f64,
+    /// Emulated: noise seed.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        help_heading = "Emulated backend"
+    )]
+    pub seed: u64,
+    /// Emulated: input disturbance: none, case2 (0.25 sin 2t + cos 0.5t - 1), const:A, sine:AMP:HZ.
+    #[arg(
+        long,
+        value_name = "SPEC",
+        default_value = "none",
+        help_heading = "Emulated backend"
+    )]
+    pub disturbance: String,
+
+    // ---- HIL backend
+    /// HIL: the Quanser HIL library to dlopen.
+    #[arg(
+        long,
+        value_name = "PATH",
+        default_value = "libhil.so",
+        help_heading = "HIL backend"
+    )]
+    pub hil_lib: PathBuf,
+    /// HIL: card type (q8_usb, q2_usb, qube_servo3_usb, ...).
+    #[arg(
+        long,
+        value_name = "TYPE",
+        default_value = "q8_usb",
+        help_heading = "HIL backend"
+    )]
+    pub card: String,
+    /// HIL: card identifier.
+    #[arg(
+        long,
+        value_name = "ID",
+        default_value = "0",
+        help_heading = "HIL backend"
+    )]
+    pub card_id: String,
+    /// HIL: hil_set_card_specific_options string.
+    #[arg(
+        long,
+        value_name = "OPTS",
+        default_value = "",
+        help_heading = "HIL backend"
+    )]
+    pub card_options: String,
+    /// HIL: link encoder channel.
+    #[arg(
+        long,
+        value_name = "CH",
+        default_value_t = 0,
+        help_heading = "HIL backend"
+    )]
+    pub encoder_channel: u32,
+    /// HIL: negate the link encoder.
+    #[arg(long, help_heading = "HIL backend")]
+    pub encoder_invert: bool,
+    /// HIL: motor encoder channel (enables the motor-angle limit).
+    #[arg(long, value_name = "CH", help_heading = "HIL backend")]
+    pub motor_encoder_channel: Option<u32>,
+    /// HIL: motor encoder counts per revolution at the joint side [default: --encoder-counts].
+    #[arg(long, value_name = "N", help_heading = "HIL backend")]
+    pub motor_encoder_counts: Option<u32>,
+    /// HIL: analog output channel driving the amplifier.
+    #[arg(
+        long,
+        value_name = "CH",
+        default_value_t = 0,
+        help_heading = "HIL backend"
+    )]
+    pub analog_channel: u32,
+    /// HIL: amplifier scale, command volts per ampere.
+    #[arg(
+        long,
+        value_name = "V/A",
+        default_value_t = 1.0,
+        help_heading = "HIL backend"
+    )]
+    pub volts_per_amp: f64,
+    /// HIL: analog output range minimum (V).
+    #[arg(long, value_name = "V", default_value_t = -10.0, allow_negative_numbers = true, help_heading = "HIL backend")]
+    pub output_min: f64,
+    /// HIL: analog output range maximum (V).
+    #[arg(
+        long,
+        value_name = "V",
+        default_value_t = 10.0,
+        help_heading = "HIL backend"
+    )]
+    pub output_max: f64,
+    /// HIL: hardware watchdog timeout (s).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.1,
+        help_heading = "HIL backend"
+    )]
+    pub watchdog_timeout: f64,
+
+    /// Test hook: make fmi2DoStep fail at this sample.
+    #[arg(long, value_name = "K", hide = true)]
+    pub inject_fmu_error_at: Option<u64>,
+}
+
+/// A failure before or around the loop, with its exit code.
+#[derive(Debug)]
+struct Failure {
+    code: u8,
+    msg: String,
+}
+
+fn config(msg: impl Into<String>) -> Failure {
+    Failure {
+        code: EXIT_CONFIG,
+        msg: msg.into(),
+    }
+}
+
+fn other(msg: impl Into<String>) -> Failure {
+    Failure {
+        code: EXIT_OTHER,
+        msg: msg.into(),
+    }
+}
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // --help / --version exit 0, usage errors exit 2
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { EXIT_CONFIG } else { 0 });
+        }
+    };
+    let result = match cli.command {
+        Some(Command::Plot(p)) => {
+            crate::plot::plot_file(&p.log, &p.output, p.width, p.height, p.font.as_deref())
+                .map(|()| {
+                    println!("wrote {}", p.output.display());
+                    0
+                })
+                .map_err(|e| Failure {
+                    code: if e.is_input { EXIT_CONFIG } else { EXIT_OTHER },
+                    msg: e.msg,
+                })
+        }
+        None => run(&cli.run),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("flexjoint-run: error: {}", f.msg);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, Failure> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(config(format!(
+            "{name} must be a finite number > 0, got {v}"
+        )))
+    }
+}
+
+/// A minimal `log` backend for the FMU's messages (the `fmi` crate forwards them).
+struct StderrLog {
+    verbose: bool,
+}
+
+impl log::Log for StderrLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Warn || (self.verbose && m.level() <= log::Level::Info)
+    }
+
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!("FMU {}: {}", r.level(), r.args());
+        }
+    }
+
+    fn flush(&self) {}
+}
+
+fn install_logger(verbose: bool) {
+    let logger: &'static StderrLog = Box::leak(Box::new(StderrLog { verbose }));
+    if log::set_logger(logger).is_ok() {
+        log::set_max_level(if verbose {
+            log::LevelFilter::Info
+        } else {
+            log::LevelFilter::Warn
+        });
+    }
+}
+
+fn build_io(a: &RunArgs) -> Result<Box<dyn JointIo>, Failure> {
+    match a.backend {
+        Backend::Emulated => {
+            let mut params = match a.plant {
+                PlantSet::Quanser2dsfj => JointParams::quanser_2dsfj(),
+                PlantSet::PaperTable1 => JointParams::paper_table1(),
+            };
+            if let Some(l) = a.amp_limit {
+                if !(l >= 0.0) {
+                    return Err(config(format!("--amp-limit must be >= 0, got {l}")));
+                }
+                params.u_max = l;
+            }
+            let disturbance: Disturbance = a.disturbance.parse().map_err(config)?;
+            let e = Emulated::new(EmulatedConfig {
+                params,
+                encoder_counts: a.encoder_counts,
+                noise_std: a.noise_std,
+                seed: a.seed,
+                disturbance,
+                initial: JointState::default(),
+            })
+            .map_err(config)?;
+            Ok(Box::new(e))
+        }
+        Backend::Hil => {
+            if a.fast {
+                return Err(config("--fast is for the emulated backend only"));
+            }
+            let cfg = HilConfig {
+                lib: a.hil_lib.clone(),
+                card_type: a.card.clone(),
+                card_id: a.card_id.clone(),
+                card_options: a.card_options.clone(),
+                encoder_channel: a.encoder_channel,
+                encoder_counts: a.encoder_counts,
+                encoder_invert: a.encoder_invert,
+                motor_encoder: a
+                    .motor_encoder_channel
+                    .map(|ch| (ch, a.motor_encoder_counts.unwrap_or(a.encoder_counts))),
+                analog_channel: a.analog_channel,
+                volts_per_amp: a.volts_per_amp,
+                output_range: (a.output_min, a.output_max),
+                watchdog_timeout: a.watchdog_timeout,
+            };
+            cfg.validate(a.max_current).map_err(config)?;
+            Ok(Box::new(Hil::new(cfg).map_err(config)?))
+        }
+    }
+}
+
+fn run(a: &RunArgs) -> Result<u8, Failure> {
+    // ---- configuration (exit 2 on anything wrong)
+    let period = positive("--period", a.period)?;
+    if let Some(d) = a.duration {
+        positive("--duration", d)?;
+    }
+    if a.fast && a.duration.is_none() {
+        return Err(config("--fast needs --duration"));
+    }
+    positive("--max-current", a.max_current)?;
+    positive("--max-link-angle", a.max_link_angle)?;
+    positive("--max-motor-angle", a.max_motor_angle)?;
+    if a.max_overruns == 0 {
+        return Err(config("--max-overruns must be >= 1"));
+    }
+    if !(1..=99).contains(&a.priority) {
+        return Err(config(format!(
+            "--priority must be 1..=99, got {}",
+            a.priority
+        )));
+    }
+    let reference: Reference = a.reference.parse().map_err(config)?;
+    if reference.max_abs() >= a.max_link_angle {
+        return Err(config(format!(
+            "the reference reaches {} rad, not below --max-link-angle {} rad",
+            reference.max_abs(),
+            a.max_link_angle
+        )));
+    }
+    let mut sets = Vec::new();
+    for s in &a.set {
+        let (n, v) = s
+            .split_once('=')
+            .ok_or_else(|| config(format!("--set `{s}`: expected NAME=VALUE")))?;
+        if n.trim() == "sample_period" {
+            return Err(config(
+                "--set sample_period: use --period (the loop period is the FMU's sample period)",
+            ));
+        }
+        sets.push((n.trim().to_string(), v.trim().to_string()));
+    }
+
+    install_logger(a.verbose);
+    rt::install_signal_handlers().map_err(other)?;
+
+    let mut fmu = ControllerFmu::open(&a.fmu).map_err(config)?;
+    fmu.set_parameter("sample_period", &format!("{period:e}"))
+        .map_err(config)?;
+    for (n, v) in &sets {
+        fmu.set_parameter(n, v).map_err(config)?;
+    }
+    fmu.initialize(0.0)
+        .map_err(|e| config(format!("the FMU refused the configuration: {e}")))?;
+    let u_max = fmu.get_real_by_name("u_max").unwrap_or(f64::NAN);
+    if u_max.abs() > a.max_current {
+        eprintln!(
+            "warning: the FMU's u_max = {u_max} A exceeds --max-current {} A: an unsaturated command will trip the stop",
+            a.max_current
+        );
+    }
+
+    let mut io = build_io(a)?;
+    let status = !a.quiet && rt::is_tty(2);
+    let (mut sink, writer) = logging::start(&a.log, fmu.output_names(), status).map_err(config)?;
+
+    let loop_cfg = LoopConfig {
+        period,
+        duration: a.duration,
+        reference,
+        max_current: a.max_current,
+        max_link_angle: a.max_link_angle,
+        max_motor_angle: a.max_motor_angle,
+        max_overruns: a.max_overruns,
+        fast: a.fast,
+        inject_fmu_error_at: a.inject_fmu_error_at,
+    };
+
+    // ---- real-time setup (warnings only)
+    if !a.fast && !a.no_rt {
+        match rt::setup_realtime(a.priority, a.cpu) {
+            Ok(st) => {
+                for w in &st.warnings {
+                    eprintln!("warning: {w}");
+                }
+            }
+            Err(e) => return Err(config(e)),
+        }
+    } else if let Some(c) = a.cpu {
+        rt::pin_to_cpu(c).map_err(config)?;
+    }
+
+    // ---- start, loop, stop (the stop runs on every path from here on)
+    eprintln!(
+        "flexjoint-run: {} backend, period {} s, {}",
+        io.name(),
+        period,
+        match a.duration {
+            Some(d) => format!("{d} s"),
+            None => "until SIGINT/SIGTERM".into(),
+        }
+    );
+    let (stop, summary) = match io.start() {
+        Err(e) => (Err(format!("starting {}: {e}", io.name())), None),
+        Ok(()) => {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                runloop::run(&loop_cfg, &mut fmu, io.as_mut(), &mut sink)
+            }));
+            match r {
+                Ok((stop, sum)) => (Ok(stop), Some(sum)),
+                Err(_) => (Err("the loop panicked".to_string()), None),
+            }
+        }
+    };
+    let stop_errors = io.stop();
+    drop(io);
+    for e in &stop_errors {
+        eprintln!("flexjoint-run: error while stopping the I/O: {e}");
+    }
+    if let Err(e) = fmu.terminate() {
+        eprintln!("flexjoint-run: warning: {e}");
+    }
+    drop(sink);
+    let log_path = writer.path().to_path_buf();
+    let rows = writer.finish();
+
+    if let Some(s) = &summary {
+        print!("{}", s.render(a.fast));
+    }
+    match &rows {
+        Ok(n) => println!("log: {} ({n} rows)", log_path.display()),
+        Err(e) => eprintln!("flexjoint-run: error: {e}"),
+    }
+    let stop = stop.map_err(other)?;
+    match &stop {
+        Stop::Completed => println!("stop: completed"),
+        Stop::Signal(s) => println!(
+            "stop: {}",
+            if *s == libc::SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            }
+        ),
+        Stop::Trip(r) => {
+            println!("stop: SAFETY TRIP: {r}");
+            eprintln!("flexjoint-run: safety trip: {r}");
+        }
+    }
+    if stop == Stop::Completed && (!stop_errors.is_empty() || rows.is_err()) {
+        return Ok(EXIT_OTHER);
+    }
+    Ok(stop.exit_code())
+}

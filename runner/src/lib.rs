@@ -1,0 +1,24 @@
+//! `flexjoint-run`: runs the `UdeSmcController` FMU (loaded from the `.fmu` file itself)
+//! in a fixed-period real-time loop against the flexible joint: Quanser HIL hardware
+//! ([`io::hil`], `libhil.so` loaded at run time) or an in-process emulation of the joint
+//! ([`io::emulated`], the plant FMU's physics).
+//!
+//! - [`cli`]: the command line and the exit codes;
+//! - [`fmu`]: safe unpacking and the FMI 2.0 co-simulation wrapper of the controller;
+//! - [`io`]: the one I/O trait and its backends;
+//! - [`rt`]: clocks, absolute-deadline sleeping, memory locking, scheduling, signals;
+//! - [`runloop`]: the loop, the safety stops and the summary;
+//! - [`logging`]: the CSV log (written by a non-real-time thread) and the live status line;
+//! - [`reference`]: reference signals;
+//! - [`plot`]: `flexjoint-run plot`.
+
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod fmu;
+pub mod io;
+pub mod logging;
+pub mod plot;
+pub mod reference;
+pub mod rt;
+pub mod runloop;

@@ -1,0 +1,334 @@
+//! The fixed-period loop, its safety stops and the run summary.
+//!
+//! Every period `k` (deadline `t0 + k h` on `CLOCK_MONOTONIC`, slept to with
+//! `clock_nanosleep(TIMER_ABSTIME)`):
+//!
+//! 1. read the encoder(s) ([`JointIo::read`]); check the link / motor angle limits;
+//! 2. set `y` and `u_m` on the FMU and get `u` (predictor form: `u_k` does not depend
+//!    on `y_k`, so the read-to-write path is short) and the estimates;
+//! 3. check `u` (finite, `|u| <= max_current`), write it, reload the watchdog;
+//! 4. `fmi2DoStep(t_k, h)` (the observer update, off the read-to-write path).
+//!
+//! A period whose work ends after the next deadline is an *overrun*; the schedule is
+//! not shifted (late periods run back to back until the loop has caught up, so FMU
+//! time, reference time and wall time stay equal), and `max_overruns` consecutive
+//! overruns trip a safety stop. Any failure in the loop (limit, non-finite `u`, an FMU
+//! call that does not return `fmi2OK`, an I/O error, overruns) is a safety trip; a
+//! SIGINT/SIGTERM stops the loop within one period. The caller then stops the I/O
+//! (output 0, watchdog stopped, card closed) on every path.
+
+use crate::fmu::ControllerFmu;
+use crate::io::JointIo;
+use crate::logging::{Histogram, LogSink, MAX_OUT, Record};
+use crate::reference::Reference;
+use crate::rt;
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stop {
+    /// `--duration` reached.
+    Completed,
+    /// SIGINT or SIGTERM (the signal number).
+    Signal(i32),
+    /// A safety trip, with the reason.
+    Trip(String),
+}
+
+impl Stop {
+    /// The process exit code: 0 completed, 3 safety trip, 130 SIGINT, 143 SIGTERM.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Stop::Completed => 0,
+            Stop::Trip(_) => 3,
+            Stop::Signal(s) => (128 + s) as u8,
+        }
+    }
+}
+
+/// Loop settings.
+#[derive(Debug, Clone)]
+pub struct LoopConfig {
+    /// Period (s); equal to the FMU's `sample_period`.
+    pub period: f64,
+    /// Stop after this long (s); `None` = until a signal.
+    pub duration: Option<f64>,
+    /// Reference signal `u_m(t)`.
+    pub reference: Reference,
+    /// `|u|` above this trips (A).
+    pub max_current: f64,
+    /// `|link angle|` above this trips (rad).
+    pub max_link_angle: f64,
+    /// `|motor angle|` above this trips (rad), when the backend measures it.
+    pub max_motor_angle: f64,
+    /// Consecutive overruns that trip.
+    pub max_overruns: u32,
+    /// Run as fast as possible (offline simulation; no sleeping, no overruns).
+    pub fast: bool,
+    /// Test hook: make `fmi2DoStep` fail at this sample (a wrong communication point).
+    pub inject_fmu_error_at: Option<u64>,
+}
+
+/// Statistics of a run, kept by the loop without allocation.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    /// Periods completed.
+    pub periods: u64,
+    /// Sum of `(y - y_m)^2`.
+    pub sum_e2: f64,
+    /// Sum of `(q_l_true - y_m)^2` (emulation), and its count.
+    pub sum_e2_true: f64,
+    /// Samples in `sum_e2_true`.
+    pub n_true: u64,
+    /// Largest `|u|` written (A).
+    pub max_abs_u: f64,
+    /// Overruns in total.
+    pub overruns: u64,
+    /// Longest run of consecutive overruns.
+    pub max_consecutive_overruns: u32,
+    /// Wake-up latency (wake time minus deadline).
+    pub late: Histogram,
+    /// `|actual period - nominal period|` between consecutive wake-ups.
+    pub period_jitter: Histogram,
+    /// The loop's own work per period (wake-up to the end of `fmi2DoStep`).
+    pub work: Histogram,
+    /// Log rows dropped because the writer fell behind.
+    pub dropped_rows: u64,
+}
+
+impl Summary {
+    fn new() -> Self {
+        Summary {
+            periods: 0,
+            sum_e2: 0.0,
+            sum_e2_true: 0.0,
+            n_true: 0,
+            max_abs_u: 0.0,
+            overruns: 0,
+            max_consecutive_overruns: 0,
+            late: Histogram::new(),
+            period_jitter: Histogram::new(),
+            work: Histogram::new(),
+            dropped_rows: 0,
+        }
+    }
+
+    /// RMS of the model-following error `y - y_m` on the measured angle (rad).
+    pub fn rms(&self) -> f64 {
+        if self.periods == 0 {
+            f64::NAN
+        } else {
+            (self.sum_e2 / self.periods as f64).sqrt()
+        }
+    }
+
+    /// RMS of `q_l - y_m` on the true link angle, if the backend knows it.
+    pub fn rms_true(&self) -> Option<f64> {
+        (self.n_true > 0).then(|| (self.sum_e2_true / self.n_true as f64).sqrt())
+    }
+
+    /// The summary as text lines.
+    pub fn render(&self, fast: bool) -> String {
+        let us = |ns: i64| ns as f64 / 1000.0;
+        let mut s = format!(
+            "periods: {}\nRMS model-following error (y - y_m, measured): {:.4e} rad\n",
+            self.periods,
+            self.rms()
+        );
+        if let Some(r) = self.rms_true() {
+            s += &format!("RMS model-following error (true link angle): {r:.4e} rad\n");
+        }
+        s += &format!("max |u|: {:.4} A\n", self.max_abs_u);
+        if fast {
+            s += "timing: --fast (offline, no deadlines)\n";
+        } else {
+            s += &format!(
+                "overruns: {} (longest run {})\n",
+                self.overruns, self.max_consecutive_overruns
+            );
+            s += &format!(
+                "wake-up latency (jitter) p50/p99/max: {:.1} / {:.1} / {:.1} us\n",
+                us(self.late.quantile_ns(0.5)),
+                us(self.late.quantile_ns(0.99)),
+                us(self.late.max_ns())
+            );
+            s += &format!(
+                "period deviation p50/p99/max: {:.1} / {:.1} / {:.1} us\n",
+                us(self.period_jitter.quantile_ns(0.5)),
+                us(self.period_jitter.quantile_ns(0.99)),
+                us(self.period_jitter.max_ns())
+            );
+        }
+        s += &format!(
+            "loop work per period p50/p99/max: {:.1} / {:.1} / {:.1} us\n",
+            us(self.work.quantile_ns(0.5)),
+            us(self.work.quantile_ns(0.99)),
+            us(self.work.max_ns())
+        );
+        if self.dropped_rows > 0 {
+            s += &format!(
+                "log rows dropped (writer too slow): {}\n",
+                self.dropped_rows
+            );
+        }
+        s
+    }
+}
+
+/// Run the loop until the duration, a signal or a trip. The I/O must have been
+/// started; the caller stops it afterwards whatever this returns.
+pub fn run(
+    cfg: &LoopConfig,
+    fmu: &mut ControllerFmu,
+    io: &mut dyn JointIo,
+    log: &mut LogSink,
+) -> (Stop, Summary) {
+    let mut sum = Summary::new();
+    let stop = run_inner(cfg, fmu, io, log, &mut sum);
+    sum.dropped_rows = log.dropped();
+    (stop, sum)
+}
+
+fn run_inner(
+    cfg: &LoopConfig,
+    fmu: &mut ControllerFmu,
+    io: &mut dyn JointIo,
+    log: &mut LogSink,
+    sum: &mut Summary,
+) -> Stop {
+    let h = cfg.period;
+    let h_ns = (h * 1e9).round() as i64;
+    let n_out = fmu.output_names().len();
+    let mut out = [f64::NAN; MAX_OUT];
+    let steps = cfg.duration.map(|d| (d / h).round() as u64);
+    let mut consecutive = 0u32;
+    // first deadline: two periods from now, so the setup does not count as latency
+    let t0 = rt::now_ns() + 2 * h_ns;
+    let mut prev_wake: Option<i64> = None;
+    let mut k: u64 = 0;
+    loop {
+        let sig = rt::stop_signal();
+        if sig != 0 {
+            return Stop::Signal(sig);
+        }
+        if steps.is_some_and(|n| k >= n) {
+            return Stop::Completed;
+        }
+        let deadline = t0 + k as i64 * h_ns;
+        let wake = if cfg.fast {
+            rt::now_ns()
+        } else {
+            loop {
+                rt::sleep_until(deadline);
+                let now = rt::now_ns();
+                if now >= deadline {
+                    break now;
+                }
+                // woken early by a signal
+                let sig = rt::stop_signal();
+                if sig != 0 {
+                    return Stop::Signal(sig);
+                }
+            }
+        };
+        let late = if cfg.fast { 0 } else { wake - deadline };
+        let t = k as f64 * h;
+
+        let reading = match io.read(t) {
+            Ok(r) => r,
+            Err(e) => return Stop::Trip(format!("I/O error at t = {t:.3} s: {e}")),
+        };
+        if !reading.y.is_finite() || reading.y.abs() > cfg.max_link_angle {
+            return Stop::Trip(format!(
+                "link angle limit: |y| = {:.4} rad > --max-link-angle {} rad at t = {t:.3} s",
+                reading.y.abs(),
+                cfg.max_link_angle
+            ));
+        }
+        if let Some(qm) = reading.q_m {
+            if !qm.is_finite() || qm.abs() > cfg.max_motor_angle {
+                return Stop::Trip(format!(
+                    "motor angle limit: |q_m| = {:.4} rad > --max-motor-angle {} rad at t = {t:.3} s",
+                    qm.abs(),
+                    cfg.max_motor_angle
+                ));
+            }
+        }
+        let u_m = cfg.reference.at(t);
+        if let Err(e) = fmu.exchange(reading.y, u_m, &mut out[..n_out]) {
+            return Stop::Trip(format!("FMU error at t = {t:.3} s: {e}"));
+        }
+        let u = out[0];
+        if !u.is_finite() {
+            return Stop::Trip(format!("non-finite control u = {u} at t = {t:.3} s"));
+        }
+        if u.abs() > cfg.max_current {
+            return Stop::Trip(format!(
+                "current limit: |u| = {:.4} A > --max-current {} A at t = {t:.3} s",
+                u.abs(),
+                cfg.max_current
+            ));
+        }
+        if let Err(e) = io.write(u) {
+            return Stop::Trip(format!("I/O error at t = {t:.3} s: {e}"));
+        }
+        if let Err(e) = io.heartbeat() {
+            return Stop::Trip(format!("I/O error at t = {t:.3} s: {e}"));
+        }
+        let t_step = if cfg.inject_fmu_error_at == Some(k) {
+            t + 1.0
+        } else {
+            t
+        };
+        if let Err(e) = fmu.step(t_step, h) {
+            return Stop::Trip(format!("FMU error at t = {t:.3} s: {e}"));
+        }
+        let end = rt::now_ns();
+        let work = end - wake;
+
+        // statistics
+        sum.periods += 1;
+        let e = reading.y - out[1];
+        sum.sum_e2 += e * e;
+        if let Some(q) = reading.q_l_true {
+            let et = q - out[1];
+            sum.sum_e2_true += et * et;
+            sum.n_true += 1;
+        }
+        sum.max_abs_u = sum.max_abs_u.max(u.abs());
+        sum.work.add(work);
+        if !cfg.fast {
+            sum.late.add(late);
+            if let Some(p) = prev_wake {
+                sum.period_jitter.add((wake - p - h_ns).abs());
+            }
+            prev_wake = Some(wake);
+        }
+        log.push(Record {
+            t,
+            y: reading.y,
+            u_m,
+            out,
+            q_m: reading.q_m.unwrap_or(f64::NAN),
+            q_l_true: reading.q_l_true.unwrap_or(f64::NAN),
+            late_ns: late,
+            work_ns: work,
+            overruns: sum.overruns + u64::from(!cfg.fast && end > deadline + h_ns),
+        });
+
+        if !cfg.fast && end > deadline + h_ns {
+            sum.overruns += 1;
+            consecutive += 1;
+            sum.max_consecutive_overruns = sum.max_consecutive_overruns.max(consecutive);
+            if consecutive >= cfg.max_overruns {
+                return Stop::Trip(format!(
+                    "{consecutive} consecutive overruns (--max-overruns {}): period {k} ended {:.1} us after its next deadline",
+                    cfg.max_overruns,
+                    (end - deadline - h_ns) as f64 / 1000.0
+                ));
+            }
+        } else {
+            consecutive = 0;
+        }
+        k += 1;
+    }
+}

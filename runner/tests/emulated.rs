@@ -1,0 +1,196 @@
+//! The emulated backend, the command line's refusals, and FMU unpacking safety.
+
+mod common;
+
+use std::io::Write;
+
+use common::*;
+
+#[test]
+fn fast_emulated_run_tracks_within_the_core_bound() {
+    let dir = tmp("fast");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args(["--fast", "--duration", "20", "--quiet", "--log"])
+        .arg(dir.join("log.csv"));
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("RMS model-following error (true link angle)"))
+        .unwrap_or_else(|| panic!("{out}"));
+    let rms: f64 = line
+        .split(':')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches(" rad")
+        .parse()
+        .unwrap();
+    assert!(rms <= 1.5e-3, "{out}");
+    let (_, rows) = csv(&dir.join("log.csv"));
+    assert_eq!(rows.len(), 20_000);
+}
+
+#[test]
+fn bad_usage_and_configuration_exit_2() {
+    let dir = tmp("usage");
+    let fmu = controller_fmu();
+    let log = dir.join("log.csv");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--period", "-1"], "--period"),
+        (vec!["--reference", "ramp:1"], "bad reference"),
+        (vec!["--reference", "square:2:10"], "--max-link-angle"),
+        (vec!["--set", "nosuch=1"], "no variable `nosuch`"),
+        (vec!["--set", "k"], "NAME=VALUE"),
+        (vec!["--set", "y=1"], "not a parameter"),
+        (vec!["--set", "observer_bandwidth=abc"], "not a number"),
+        (vec!["--fast"], "--fast needs --duration"),
+        (vec!["--max-overruns", "0"], "--max-overruns"),
+        (vec!["--backend", "bogus"], "invalid value"),
+        (vec!["--disturbance", "x"], "bad disturbance"),
+        (vec!["--no-such-flag"], "unexpected argument"),
+    ];
+    for (args, expect) in cases {
+        let mut c = runner();
+        c.arg("--fmu")
+            .arg(&fmu)
+            .arg("--log")
+            .arg(&log)
+            .args(["--duration", "0.01"]);
+        c.args(&args);
+        let (code, out, err) = text(&output(c));
+        assert_eq!(code, 2, "{args:?}: {out}\n{err}");
+        assert!(err.contains(expect), "{args:?}: `{expect}` not in {err}");
+    }
+    // an FMU that does not exist, and a file that is not an FMU
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(dir.join("nothere.fmu"))
+        .args(["--duration", "0.01"]);
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("does not exist"), "{err}");
+    std::fs::write(dir.join("junk.fmu"), b"not a zip").unwrap();
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(dir.join("junk.fmu"))
+        .args(["--duration", "0.01"]);
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not an FMU"), "{err}");
+}
+
+#[test]
+fn set_changes_the_design() {
+    // filter_order = 1 designs and runs; an unstable design is refused with exit 2
+    let dir = tmp("set");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args([
+            "--fast",
+            "--duration",
+            "1",
+            "--quiet",
+            "--set",
+            "filter_order=1",
+            "--log",
+        ])
+        .arg(dir.join("log.csv"));
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args([
+            "--fast",
+            "--duration",
+            "1",
+            "--quiet",
+            "--set",
+            "k=-1",
+            "--log",
+        ])
+        .arg(dir.join("log.csv"));
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 2, "{out}\n{err}");
+}
+
+fn zip_with(path: &std::path::Path, entries: &[(&str, &[u8])]) {
+    let f = std::fs::File::create(path).unwrap();
+    let mut z = zip::ZipWriter::new(f);
+    let opts =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for (name, data) in entries {
+        z.start_file(*name, opts).unwrap();
+        z.write_all(data).unwrap();
+    }
+    z.finish().unwrap();
+}
+
+#[test]
+fn malicious_fmu_is_refused_before_extraction() {
+    let dir = tmp("evil");
+    let evil = dir.join("evil.fmu");
+    let md = b"<fmiModelDescription/>".to_vec();
+    let marker = format!("flexjoint-run-evil-{}", std::process::id());
+    let escape = format!("../../{marker}");
+    zip_with(&evil, &[("modelDescription.xml", &md), (&escape, b"pwned")]);
+    let err = flexjoint_run::fmu::check_archive(&evil).unwrap_err();
+    assert!(err.contains("escape"), "{err}");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(&evil)
+        .args(["--duration", "0.01", "--log"])
+        .arg(dir.join("log.csv"));
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("would escape the extraction folder"), "{err}");
+    // nothing was written two levels above any temporary extraction folder
+    let tmp = std::env::temp_dir();
+    for base in [
+        tmp.clone(),
+        tmp.parent().unwrap_or(&tmp).to_path_buf(),
+        "/".into(),
+    ] {
+        assert!(
+            !base.join(&marker).exists(),
+            "{}",
+            base.join(&marker).display()
+        );
+    }
+    // the plain `../../x` of the issue, and an absolute path, are refused too
+    for name in ["../../x", "/tmp/x", "a/../../x"] {
+        zip_with(&evil, &[("modelDescription.xml", &md), (name, b"x")]);
+        assert!(flexjoint_run::fmu::check_archive(&evil).is_err(), "{name}");
+    }
+    // the real FMU passes
+    flexjoint_run::fmu::check_archive(&controller_fmu()).unwrap();
+}
+
+#[test]
+fn plot_draws_a_png() {
+    let dir = tmp("plot");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args(["--fast", "--duration", "2", "--quiet", "--log"])
+        .arg(dir.join("log.csv"));
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let mut c = runner();
+    c.arg("plot")
+        .arg(dir.join("log.csv"))
+        .arg("-o")
+        .arg(dir.join("run.png"));
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let png = std::fs::read(dir.join("run.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let mut c = runner();
+    c.arg("plot").arg(dir.join("nothere.csv"));
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+}

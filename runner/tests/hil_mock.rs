@@ -1,0 +1,307 @@
+//! The real dlopen HIL backend against the mock `libhil.so`: the start/stop sequence,
+//! the watchdog reload every period, zero output written last on every stop path,
+//! and closed-loop tracking at 1 kHz with encoder quantization.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+
+/// The start sequence of Quanser's generated controllers.
+const START: [&str; 9] = [
+    "hil_open",
+    "hil_set_card_specific_options",
+    "hil_watchdog_clear",
+    "hil_set_analog_output_ranges",
+    "hil_write_analog",
+    "hil_watchdog_set_analog_expiration_state",
+    "hil_set_encoder_quadrature_mode",
+    "hil_set_encoder_counts",
+    "hil_watchdog_start",
+];
+
+const STOP: [&str; 3] = ["hil_write_analog", "hil_watchdog_stop", "hil_close"];
+
+/// The record starts with the start sequence (zero outputs, 4X, counts reset) and
+/// ends with the stop sequence, whose write is 0 V and is the last analog write.
+fn assert_start_and_stop(calls: &[Call], what: &str) {
+    assert!(calls.len() >= START.len() + STOP.len(), "{what}: {calls:?}");
+    let names: Vec<&str> = calls.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(&names[..START.len()], &START, "{what}: start sequence");
+    for c in &calls[..START.len()] {
+        assert_eq!(c.result, 0, "{what}: {c:?}");
+    }
+    assert_eq!(arg(&calls[3], "min"), Some("-10"), "{what}");
+    assert_eq!(arg(&calls[3], "max"), Some("10"), "{what}");
+    assert_eq!(arg(&calls[4], "v"), Some("0"), "{what}: initial output");
+    assert_eq!(
+        arg(&calls[5], "v"),
+        Some("0"),
+        "{what}: watchdog expiration state"
+    );
+    assert_eq!(arg(&calls[6], "modes"), Some("4"), "{what}: 4X quadrature");
+    assert_eq!(arg(&calls[7], "counts"), Some("0"), "{what}: counts reset");
+    let tail = &calls[calls.len() - STOP.len()..];
+    let tail_names: Vec<&str> = tail.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(tail_names, STOP, "{what}: stop sequence");
+    assert_eq!(arg(&tail[0], "v"), Some("0"), "{what}: final output");
+    assert_eq!(tail[0].result, 0, "{what}: final zero write succeeded");
+    let last_write = calls
+        .iter()
+        .rposition(|c| c.name == "hil_write_analog")
+        .unwrap();
+    assert_eq!(
+        last_write,
+        calls.len() - 3,
+        "{what}: zero is the last analog write"
+    );
+    // nothing after the close
+    assert_eq!(calls.last().unwrap().name, "hil_close");
+}
+
+/// Every period between start and stop is read, write, reload; returns the periods.
+fn assert_periods(calls: &[Call], what: &str, complete: bool) -> usize {
+    let body = &calls[START.len()..calls.len() - STOP.len()];
+    let mut n = 0;
+    let mut i = 0;
+    while i + 3 <= body.len() {
+        let names: Vec<&str> = body[i..i + 3].iter().map(|c| c.name.as_str()).collect();
+        if names
+            != [
+                "hil_read_encoder",
+                "hil_write_analog",
+                "hil_watchdog_reload",
+            ]
+        {
+            break;
+        }
+        assert_eq!(body[i + 2].result, 1, "{what}: watchdog reloaded in time");
+        n += 1;
+        i += 3;
+    }
+    if complete {
+        assert_eq!(i, body.len(), "{what}: unexpected calls {:?}", &body[i..]);
+    } else {
+        // the tripping period: its calls up to the failure, at most read + write
+        assert!(body.len() - i <= 2, "{what}: {:?}", &body[i..]);
+    }
+    n
+}
+
+#[test]
+fn completed_run_sequence_and_watchdog_every_period() {
+    let dir = tmp("seq");
+    let o = output(hil_run(
+        &dir,
+        &["--duration", "0.3", "--max-overruns", "1000"],
+    ));
+    let (code, out, err) = text(&o);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("stop: completed"), "{out}");
+    let calls = record(&dir);
+    assert_start_and_stop(&calls, "completed");
+    let periods = assert_periods(&calls, "completed", true);
+    assert_eq!(periods, 300, "periods");
+    let reloads = calls
+        .iter()
+        .filter(|c| c.name == "hil_watchdog_reload")
+        .count();
+    assert_eq!(reloads, periods, "one reload per period");
+    let (names, rows) = csv(&dir.join("log.csv"));
+    assert_eq!(rows.len(), periods);
+    for n in [
+        "t", "y", "u", "u_m", "y_m", "x_hat[1]", "e_hat[1]", "sigma", "late_ns",
+    ] {
+        assert!(names.iter().any(|x| x == n), "log column {n}: {names:?}");
+    }
+    assert!(out.contains("RMS model-following error"), "{out}");
+    assert!(out.contains("p50/p99/max"), "{out}");
+}
+
+fn trip(name: &str, extra: &[&str], env: &[(&str, &str)], expect: &str) {
+    let dir = tmp(name);
+    let mut c = hil_run(&dir, extra);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 3, "{name}: exit code\n{out}\n{err}");
+    assert!(err.contains(expect), "{name}: `{expect}` not in\n{err}");
+    assert!(out.contains("SAFETY TRIP"), "{name}: {out}");
+    let calls = record(&dir);
+    assert_start_and_stop(&calls, name);
+    assert_periods(&calls, name, false);
+    assert!(dir.join("log.csv").is_file(), "{name}: log written");
+}
+
+#[test]
+fn current_limit_trip_zeroes_the_output() {
+    trip(
+        "current",
+        &["--max-current", "0.05", "--duration", "2"],
+        &[],
+        "current limit",
+    );
+}
+
+#[test]
+fn link_angle_trip_zeroes_the_output() {
+    // the link reads 1.6 rad more from the 200th sample on (someone pushes it)
+    trip(
+        "link",
+        &["--duration", "2", "--max-overruns", "1000"],
+        &[("MOCK_HIL_LINK_BIAS", "200:1.6")],
+        "link angle limit",
+    );
+}
+
+#[test]
+fn motor_angle_trip_zeroes_the_output() {
+    trip(
+        "motor",
+        &[
+            "--duration",
+            "2",
+            "--motor-encoder-channel",
+            "1",
+            "--max-motor-angle",
+            "0.05",
+            "--max-overruns",
+            "1000",
+        ],
+        &[],
+        "motor angle limit",
+    );
+}
+
+#[test]
+fn fmu_error_trip_zeroes_the_output() {
+    trip(
+        "fmu",
+        &[
+            "--duration",
+            "2",
+            "--inject-fmu-error-at",
+            "150",
+            "--max-overruns",
+            "1000",
+        ],
+        &[],
+        "FMU error",
+    );
+}
+
+#[test]
+fn io_error_trips_zero_the_output() {
+    for f in [
+        "hil_read_encoder@120",
+        "hil_write_analog@130",
+        "hil_watchdog_reload@140",
+    ] {
+        trip(
+            &format!("io-{}", f.split('@').next().unwrap()),
+            &["--duration", "2", "--max-overruns", "1000"],
+            &[("MOCK_HIL_FAIL", f)],
+            "injected failure",
+        );
+    }
+}
+
+#[test]
+fn overruns_trip_zeroes_the_output() {
+    // from the 100th read on, every read takes 3 ms (> the 1 ms period)
+    trip(
+        "overrun",
+        &["--duration", "2", "--max-overruns", "3"],
+        &[("MOCK_HIL_DELAY", "hil_read_encoder@100:3000")],
+        "consecutive overruns",
+    );
+}
+
+fn signal_stop(sig: i32, code: i32, name: &str) {
+    let dir = tmp(name);
+    let mut c = hil_run(&dir, &["--max-overruns", "100000"]);
+    c.stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = c.spawn().unwrap();
+    // wait until the loop runs (reloads in the record)
+    let t0 = Instant::now();
+    loop {
+        let n = record(&dir)
+            .iter()
+            .filter(|c| c.name == "hil_watchdog_reload")
+            .count();
+        if n >= 50 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "{name}: loop never ran"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, sig) };
+    let o = child.wait_with_output().unwrap();
+    let (c, out, err) = text(&o);
+    assert_eq!(c, code, "{name}: exit code\n{out}\n{err}");
+    let calls = record(&dir);
+    assert_start_and_stop(&calls, name);
+    assert_periods(&calls, name, true);
+    assert!(dir.join("log.csv").is_file());
+}
+
+#[test]
+fn sigint_stops_with_130_and_zero_output() {
+    signal_stop(libc::SIGINT, 130, "sigint");
+}
+
+#[test]
+fn sigterm_stops_with_143_and_zero_output() {
+    signal_stop(libc::SIGTERM, 143, "sigterm");
+}
+
+#[test]
+fn tracking_at_1khz_with_quantization_within_the_core_bound() {
+    let dir = tmp("rms");
+    let o = output(hil_run(
+        &dir,
+        &["--duration", "2", "--max-overruns", "100000"],
+    ));
+    let (code, out, err) = text(&o);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let (names, rows) = csv(&dir.join("log.csv"));
+    assert_eq!(rows.len(), 2000);
+    let iy = names.iter().position(|n| n == "y").unwrap();
+    let iym = names.iter().position(|n| n == "y_m").unwrap();
+    let step = std::f64::consts::TAU / 4096.0;
+    let mut sum = 0.0;
+    for r in &rows {
+        // the mock's encoder quantizes: y is a whole number of counts
+        assert!(((r[iy] / step) - (r[iy] / step).round()).abs() < 1e-6);
+        sum += (r[iy] - r[iym]).powi(2);
+    }
+    let rms = (sum / rows.len() as f64).sqrt();
+    eprintln!("HIL mock, 2 s at 1 kHz, 4096 counts: RMS(y - y_m) = {rms:.3e} rad");
+    assert!(rms <= 1.5e-3, "RMS {rms:.3e} rad > 1.5e-3\n{out}");
+    let calls = record(&dir);
+    assert_start_and_stop(&calls, "rms");
+    assert_eq!(assert_periods(&calls, "rms", true), 2000);
+}
+
+#[test]
+fn missing_hil_library_is_a_configuration_error() {
+    let dir = tmp("nolib");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args(["--backend", "hil", "--hil-lib"])
+        .arg(dir.join("libnothere.so"))
+        .arg("--log")
+        .arg(dir.join("log.csv"))
+        .args(["--duration", "0.1"]);
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("cannot load the HIL library"), "{err}");
+}
