@@ -115,7 +115,7 @@ fn check_discrete(s: &DesignSpec, coincident: bool) -> Result<(Design, f64), Str
     } else {
         individual_error(&achieved, &zs)
     };
-    if !(err <= TOL) || !(d.pole_error <= TOL) {
+    if err.is_nan() || err > TOL || d.pole_error.is_nan() || d.pole_error > TOL {
         return Err(format!(
             "discrete pole error {err:.3e} (reported {:.3e})",
             d.pole_error
@@ -349,7 +349,7 @@ fn continuous_placement_on_shipped_sets_r0_to_r4() {
                     f64::NAN
                 }
             };
-            if !(err <= TOL) {
+            if err.is_nan() || err > TOL {
                 failures.push(format!(
                     "{} r = {r}: continuous pole error {err:.3e} > 1e-6",
                     case.name
@@ -378,7 +378,7 @@ fn continuous_placement_on_shipped_sets_r0_to_r4() {
                     } else {
                         individual_error(&achieved, &zs)
                     };
-                    if !(e <= TOL) {
+                    if e.is_nan() || e > TOL {
                         failures.push(format!("{} r = {r}: emulated {e:.3e}", case.name));
                     }
                     // F is the exact exponential of the continuous error dynamics

@@ -8,6 +8,9 @@
 //! continuous time and emulated with an exact ZOH step; both pass the same
 //! sampled-data stability check.
 
+// The checks are written `!(x <= tol)` on purpose: a NaN must fail them.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod checks;
 pub mod error;
 pub mod linalg;

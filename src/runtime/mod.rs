@@ -14,6 +14,9 @@
 //!
 //! `sigma_hat = B^T x_hat + z_hat` (eq. 43), with `z_hat(0) = -B^T x_hat(0)`.
 
+// Row-major matrix arithmetic over several arrays at once reads best with indices.
+#![allow(clippy::needless_range_loop)]
+
 use crate::design::{Design, MAX_M, MAX_N, MAX_P, MAX_R};
 
 /// Largest augmented dimension `n + m r`.
