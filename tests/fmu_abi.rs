@@ -1208,3 +1208,113 @@ fn model_structure_u_depends_on_u_m_only() {
     assert!(!c.is_null());
     drop(Fmu { c, sink });
 }
+
+/// The nominal plant, discretized exactly (ZOH) at T_s, to close the loop around the
+/// FMU in the long-run tests (an open loop drives u into saturation, where a timing
+/// slip would not show).
+struct NominalPlant {
+    phi: Vec<f64>,
+    gamma: Vec<f64>,
+    c: Vec<f64>,
+    x: Vec<f64>,
+}
+
+impl NominalPlant {
+    fn new() -> Self {
+        let plant = Config::default_quanser().spec().unwrap().plant;
+        let (phi, gamma) = udesmc::design::linalg::c2d_zoh(&plant.a, &plant.b, TS);
+        let n = plant.n();
+        assert_eq!((plant.m(), plant.p()), (1, 1));
+        NominalPlant {
+            phi: (0..n * n).map(|i| phi[(i / n, i % n)]).collect(),
+            gamma: (0..n).map(|i| gamma[(i, 0)]).collect(),
+            c: (0..n).map(|j| plant.c[(0, j)]).collect(),
+            x: vec![0.0; n],
+        }
+    }
+    fn y(&self) -> f64 {
+        self.c.iter().zip(&self.x).map(|(c, x)| c * x).sum()
+    }
+    fn step(&mut self, u: f64) {
+        let n = self.x.len();
+        self.x = (0..n)
+            .map(|i| {
+                (0..n).map(|j| self.phi[i * n + j] * self.x[j]).sum::<f64>() + self.gamma[i] * u
+            })
+            .collect();
+    }
+}
+
+/// A reference that keeps u inside the saturation limits.
+fn reference(k: usize) -> f64 {
+    0.1 * (2.0 * std::f64::consts::PI * k as f64 / 4000.0).sin()
+}
+
+/// Closed loop at h = T_s; `time(k)` is the host's communication point of cycle k, or
+/// `None` to accumulate `t += T_s` from `start`. Returns u of every cycle.
+fn closed_loop(f: &Fmu, start: f64, n: usize, accumulate: bool) -> Vec<f64> {
+    let (y, um, u) = (vr("y"), vr("u_m"), vr("u"));
+    let mut plant = NominalPlant::new();
+    let mut t = start;
+    (0..n)
+        .map(|k| {
+            let tk = if accumulate { t } else { start + k as f64 * TS };
+            assert_eq!(f.set(&[y, um], &[plant.y(), reference(k)]), OK);
+            let uk = f.get(u);
+            plant.step(uk);
+            assert_eq!(f.step(tk, TS), OK, "{:?}", f.errors());
+            t += TS;
+            uk
+        })
+        .collect()
+}
+
+fn started(start: f64) -> Fmu {
+    let f = Fmu::new();
+    assert_eq!(f.setup(start), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.exit(), OK);
+    f
+}
+
+/// The first cycle where two runs differ bit-wise, if any.
+fn first_difference(a: &[f64], b: &[f64]) -> Option<(usize, f64, f64)> {
+    assert_eq!(a.len(), b.len());
+    (0..a.len())
+        .find(|&k| a[k].to_bits() != b[k].to_bits())
+        .map(|k| (k, a[k], b[k]))
+}
+
+/// A large start time (100 days and one year in seconds, as building and energy-system
+/// co-simulations use; above 2^22 s one unit of roundoff of t exceeds 1e-9 s): samples
+/// are still recognised at the communication points that carry them.
+#[test]
+fn sample_timing_survives_large_start_times() {
+    let n = 3000;
+    let base = closed_loop(&started(0.0), 0.0, n, false);
+    let max_u = base.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    assert!(
+        max_u > 1e-3 && max_u < 0.9,
+        "u is not in the linear range: {max_u}"
+    );
+    for start in [8.64e6, 3.1536e7] {
+        let run = closed_loop(&started(start), start, n, false);
+        assert_eq!(first_difference(&run, &base), None, "start time {start}");
+    }
+    // Not covered: a host accumulating t += h at such times. From 8.64e6 s its clock
+    // loses about 1.6e-10 s per 1 ms step (1e-4 T_s after about 600 steps): a host there
+    // must compute t = start + k h, as integer-time masters (libcosim) do.
+}
+
+/// 1.1e6 cycles (over 18 minutes of simulated time) with `t += h` accumulated by the
+/// host (the drift passes 1e-9 s at cycle 334586 and reaches 1.9e-8 s), against a host
+/// computing `t = k T_s`: identical u at every communication point.
+#[test]
+fn accumulated_host_time_does_not_delay_u() {
+    let n = 1_100_000;
+    let exact = closed_loop(&started(0.0), 0.0, n, false);
+    let accumulated = closed_loop(&started(0.0), 0.0, n, true);
+    assert_eq!(first_difference(&accumulated, &exact), None);
+    let changes = (1..n).filter(|&k| exact[k] != exact[k - 1]).count();
+    assert!(changes > n - 100, "u hardly changes ({changes} of {n})");
+}

@@ -11,6 +11,11 @@
 //! never from the current `y`. `fmi2DoStep(t, h)` runs every sample in `[t, t + h)`
 //! with the inputs held: latch `u_k`, then update the observer with `y` and `u_k`.
 //! A sample at `t + h` stays pending for the next communication point.
+//!
+//! A communication point within `max(1e-4 T_s, 16 eps |t|)` of a sample instant counts as
+//! that instant: this absorbs a host's round-off, both the drift of `t += h` accumulated
+//! over long runs (about 2e-5 T_s after 1e6 steps of 1 ms from 0) and the coarse spacing
+//! of doubles at large start times (one unit of roundoff of `t` exceeds 1e-9 s above 2^22 s).
 
 mod params;
 mod variables;
@@ -34,8 +39,11 @@ pub const MODEL_IDENTIFIER: &str = "UdeSmcController";
 /// Name of the configuration file inside the FMU's `resources/`.
 pub const CONFIG_FILE: &str = "config.toml";
 
-/// Samples closer than this fraction of `T_s` to a time count as falling on it.
-const SAMPLE_TOLERANCE: f64 = 1e-6;
+/// Samples closer than this fraction of `T_s` to a time count as falling on it...
+const SAMPLE_TOLERANCE: f64 = 1e-4;
+
+/// ...or closer than this many units of roundoff of the time itself.
+const TIME_ROUNDOFF: f64 = 16.0 * f64::EPSILON;
 
 /// The variable table an FMU built from `config` serves; `Err` when the configuration
 /// does not resolve or its design fails a check (then no FMU must be built).
@@ -91,9 +99,14 @@ impl ControllerFmu {
         self.t_start + k as f64 * self.params.sample_period
     }
 
+    /// How close to a sample instant a time `t` must be to count as falling on it.
+    fn tolerance(&self, t: f64) -> f64 {
+        (SAMPLE_TOLERANCE * self.params.sample_period)
+            .max(TIME_ROUNDOFF * t.abs().max(self.t_start.abs()))
+    }
+
     fn pending(&self) -> bool {
-        (self.sample_time(self.next_sample) - self.time).abs()
-            <= SAMPLE_TOLERANCE * self.params.sample_period
+        (self.sample_time(self.next_sample) - self.time).abs() <= self.tolerance(self.time)
     }
 
     /// The control output now: at a pending sample, `u_k` for the current `u_m`; else the held value.
@@ -259,7 +272,7 @@ impl Model for ControllerFmu {
 
     fn do_step(&mut self, t: f64, h: f64, _log: &dyn Log) -> Result<(), String> {
         let ts = self.params.sample_period;
-        let tol = SAMPLE_TOLERANCE * ts;
+        let tol = self.tolerance(t.abs().max((t + h).abs()));
         if (t - self.time).abs() > tol.max(1e-12 * t.abs()) {
             return Err(format!(
                 "currentCommunicationPoint {t} does not match the controller time {} (the controller steps continuously in time)",
