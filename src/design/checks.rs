@@ -13,7 +13,9 @@ use super::model::StateSpace;
 /// most `n`; it is a non-zero constant exactly when there are no invariant zeros.
 /// Sampling it at `n + 1` points of a circle of radius `rho` (well above the
 /// system's own frequencies) and measuring how much it varies decides that, with
-/// zeros beyond about `1e8 rho` being indistinguishable from zeros at infinity.
+/// zeros beyond about `1e6 rho` being indistinguishable from zeros at infinity
+/// (`rho` is the smaller of `10 ||A||` and `10 max(spectral radius, 1e-3 ||A||)`,
+/// in the balanced basis).
 /// Returns `f64::INFINITY` when the determinant vanishes (degenerate system).
 /// Evaluated in the balanced basis of `A` (the determinant is basis invariant).
 pub fn invariant_zero_variation(plant: &StateSpace) -> f64 {
@@ -30,7 +32,29 @@ pub fn invariant_zero_variation(plant: &StateSpace) -> f64 {
         }
     });
     let wc = &w * &cb;
-    let rho = 10.0 * ab.norm().max(1.0);
+    // Two radii: 10 ||A|| (above every frequency of the system) and, when it is
+    // smaller, 10 x the spectral radius. For a non-normal A (a phase-variable model
+    // moved to another basis) ||A|| can exceed the spectral radius by orders of
+    // magnitude, and the determinant, of size ~ rho^-(relative degree) after the
+    // row scaling, is then lost in rounding (a spurious variation of 1e-3..1e-1 was
+    // measured). Rounding can only add variation and a real zero z shows at any
+    // radius above ~1e-6 |z|, so the smaller of the two variations decides.
+    let rho_norm = 10.0 * ab.norm().max(1.0);
+    let rho_spec = 10.0
+        * linalg::spectral_radius(&ab)
+            .max(1e-3 * ab.norm())
+            .max(1e-12);
+    let mut best = variation_at(&ab, &bb, &wc, rho_norm);
+    if rho_spec < rho_norm {
+        best = best.min(variation_at(&ab, &bb, &wc, rho_spec));
+    }
+    best
+}
+
+/// The relative variation of the scaled system-matrix determinant over the circle
+/// of radius `rho` (`n + 1` samples).
+fn variation_at(ab: &Mat, bb: &Mat, wc: &Mat, rho: f64) -> f64 {
+    let (n, m) = (ab.nrows(), bb.ncols());
     let samples = n + 1;
     let mut dets = Vec::with_capacity(samples);
     for k in 0..samples {
