@@ -39,7 +39,7 @@ fn bad_usage_and_configuration_exit_2() {
     let fmu = controller_fmu();
     let log = dir.join("log.csv");
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["--period", "-1"], "--period"),
+        (vec!["--period=-1"], "--period"),
         (vec!["--reference", "ramp:1"], "bad reference"),
         (vec!["--reference", "square:2:10"], "--max-link-angle"),
         (vec!["--set", "nosuch=1"], "no variable `nosuch`"),

@@ -40,8 +40,17 @@ fn assert_start_and_stop(calls: &[Call], what: &str) {
         Some("0"),
         "{what}: watchdog expiration state"
     );
-    assert_eq!(arg(&calls[6], "modes"), Some("4"), "{what}: 4X quadrature");
-    assert_eq!(arg(&calls[7], "counts"), Some("0"), "{what}: counts reset");
+    let all = |c: &Call, k: &str, v: &str| arg(c, k).is_some_and(|s| s.split(',').all(|x| x == v));
+    assert!(
+        all(&calls[6], "modes", "4"),
+        "{what}: 4X quadrature {:?}",
+        calls[6]
+    );
+    assert!(
+        all(&calls[7], "counts", "0"),
+        "{what}: counts reset {:?}",
+        calls[7]
+    );
     let tail = &calls[calls.len() - STOP.len()..];
     let tail_names: Vec<&str> = tail.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(tail_names, STOP, "{what}: stop sequence");
@@ -76,7 +85,16 @@ fn assert_periods(calls: &[Call], what: &str, complete: bool) -> usize {
         {
             break;
         }
-        assert_eq!(body[i + 2].result, 1, "{what}: watchdog reloaded in time");
+        if body[i + 2].result != 1 {
+            // a failed reload can only be the tripping (last) period
+            assert!(
+                !complete && i + 3 == body.len(),
+                "{what}: reload {:?}",
+                body[i + 2]
+            );
+            i += 3;
+            break;
+        }
         n += 1;
         i += 3;
     }

@@ -61,7 +61,7 @@ pub fn controller_fmu() -> PathBuf {
     static FMU: OnceLock<PathBuf> = OnceLock::new();
     FMU.get_or_init(|| {
         let dir =
-            std::env::temp_dir().join(format!("flexjoint-run-test-{}-fmu", std::process::id()));
+            std::env::temp_dir().join(format!("flexjoint-run-fmu-build-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let out = Command::new(cargo())
