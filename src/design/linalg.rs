@@ -389,7 +389,11 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat) -> Option<Mat> {
             return None;
         }
         if change <= 1e-14 * size {
-            return Some(hk);
+            // accept only a solution that satisfies the equation
+            let s = r + b.transpose() * &hk * b;
+            let gain = s.lu().solve(&(b.transpose() * &hk * a))?;
+            let residual = a.transpose() * &hk * a - a.transpose() * &hk * b * gain + q - &hk;
+            return (residual.norm() <= 1e-8 * size.max(q.norm())).then_some(hk);
         }
     }
     None

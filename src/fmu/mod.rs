@@ -175,14 +175,15 @@ impl Model for ControllerFmu {
     }
 
     fn check_real(&self, vr: u32, value: f64) -> Result<(), String> {
+        // the layer has already refused non-finite values
         match self.table.slots.get(vr as usize) {
-            Some(Slot::K(k)) if !(value > 0.0) => {
+            Some(Slot::K(k)) if value <= 0.0 => {
                 Err(format!("k[{}] must be > 0, got {value}", k + 1))
             }
-            Some(Slot::SamplePeriod) if !(value > 0.0) => {
+            Some(Slot::SamplePeriod) if value <= 0.0 => {
                 Err(format!("sample_period must be > 0, got {value}"))
             }
-            Some(Slot::Bandwidth) if !(value > 0.0) => {
+            Some(Slot::Bandwidth) if value <= 0.0 => {
                 Err(format!("observer_bandwidth must be > 0, got {value}"))
             }
             _ => Ok(()),

@@ -70,6 +70,16 @@ pub struct Table {
     pub slots: Vec<Slot>,
 }
 
+/// A parameter matrix: name, description, rows, columns, row-major values, slot.
+type MatrixParam<'a> = (
+    &'a str,
+    &'a str,
+    usize,
+    usize,
+    &'a [f64],
+    fn(usize, usize) -> Slot,
+);
+
 struct Builder {
     vars: Vec<ScalarVariable>,
     slots: Vec<Slot>,
@@ -235,7 +245,7 @@ pub fn table(p: &Params, y_unit: Option<&str>, u_unit: Option<&str>) -> Table {
             Slot::Ym(l),
         );
     }
-    let matrices: [(&str, &str, usize, usize, &[f64], fn(usize, usize) -> Slot); 5] = [
+    let matrices: [MatrixParam; 5] = [
         ("A", "nominal model A", n, n, &p.a, Slot::A),
         ("B", "nominal model B", n, m, &p.b, Slot::B),
         ("C", "nominal model C", pp, n, &p.c, Slot::C),
