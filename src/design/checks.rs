@@ -149,6 +149,10 @@ pub struct Certificate {
     /// Radius of the ball outside which `V = w^T P w` decreases, per unit `mu`
     /// (continuous: eq. 63's `2 ||P|| / lambda_1`).
     pub radius_per_mu: f64,
+    /// Discrete only: the tight peak bound `sum_k ||F^k G_e||` of the error for
+    /// `|e^(r)| <= mu` (the l1 norm of the error's impulse response), per unit `mu`;
+    /// basis-dependent like the Lyapunov radius, but not conservative.
+    pub peak_per_mu: Option<f64>,
 }
 
 /// Continuous certificate (eq. 58-63): `P A_o + A_o^T P = -Q`, radius `2 ||P|| ||E|| / lambda_1`.
@@ -160,6 +164,7 @@ pub fn continuous_certificate(a_o: &Mat, e: &Mat) -> Option<Certificate> {
         p_norm,
         lambda_min_q: 1.0,
         radius_per_mu: 2.0 * p_norm * linalg::norm2(e),
+        peak_per_mu: None,
     })
 }
 
@@ -167,6 +172,7 @@ pub fn continuous_certificate(a_o: &Mat, e: &Mat) -> Option<Certificate> {
 /// `G_e = int_0^T e^(A_bar s) ds E` carries `e^(r)` over one sample period.
 /// With `F^T P F - P = -Q`, `V` decreases outside
 /// `||w|| = mu ||G_e|| (a + sqrt(a^2 + lambda_1 ||P||)) / lambda_1`, `a = ||F^T P||`.
+/// (`e^(r)` is taken as constant over a sample period, as the augmented ZOH model does.)
 pub fn discrete_certificate(f: &Mat, g_e: &Mat) -> Option<Certificate> {
     let n = f.nrows();
     let p = linalg::dlyap(f, &Mat::identity(n, n))?;
@@ -178,13 +184,41 @@ pub fn discrete_certificate(f: &Mat, g_e: &Mat) -> Option<Certificate> {
         p_norm,
         lambda_min_q: lambda1,
         radius_per_mu: radius,
+        peak_per_mu: peak_bound(f, g_e),
     })
+}
+
+/// `sum_k ||F^k G||` until the terms are negligible (`None` if `F` is not stable enough
+/// for the sum to converge within a million terms).
+fn peak_bound(f: &Mat, g: &Mat) -> Option<f64> {
+    let mut v = g.clone();
+    let mut sum = 0.0;
+    for _ in 0..1_000_000 {
+        let term = linalg::norm2(&v);
+        sum += term;
+        if term <= 1e-13 * sum || term == 0.0 {
+            return Some(sum);
+        }
+        v = f * v;
+    }
+    None
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::design::model::companion;
+
+    #[test]
+    fn peak_bound_of_a_scalar_is_the_geometric_series() {
+        let f = Mat::from_element(1, 1, 0.9);
+        let g = Mat::from_element(1, 1, 0.5);
+        let c = discrete_certificate(&f, &g).unwrap();
+        assert!((c.peak_per_mu.unwrap() - 5.0).abs() < 1e-10, "{c:?}");
+        // V = p w^2 with p = 1 / (1 - 0.81)
+        assert!((c.p_norm - 1.0 / 0.19).abs() < 1e-10);
+        assert!(c.radius_per_mu >= c.peak_per_mu.unwrap());
+    }
 
     #[test]
     fn no_zeros_for_all_pole_transfer_function() {

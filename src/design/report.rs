@@ -89,6 +89,12 @@ pub fn render(d: &Design) -> String {
             "  certificate (disc.)  ||P|| = {:.6e}, lambda_min(Q) = {}, ultimate bound radius per unit mu = {:.6e}",
             c.p_norm, c.lambda_min_q, c.radius_per_mu
         );
+        if let Some(peak) = c.peak_per_mu {
+            let _ = writeln!(
+                o,
+                "                       tight peak bound of the estimation error per unit mu = {peak:.6e} (sum_k ||F^k G_e||)"
+            );
+        }
     }
     if let Some(c) = &d.continuous_certificate {
         let _ = writeln!(
