@@ -4,11 +4,15 @@
 
 use std::hint::black_box;
 
+use criterion::measurement::Measurement;
 use criterion::{Criterion, criterion_group, criterion_main};
 use udesmc::config::Config;
 use udesmc::runtime::Controller;
 
-fn bench(c: &mut Criterion) {
+mod common;
+use common::ThreadCpuTime;
+
+fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     let spec = Config::default_quanser().spec().expect("default spec");
     let design = udesmc::design::design(&spec).expect("default designs");
     let mut ctrl = Controller::new(&design);
@@ -24,7 +28,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let mut k = 0usize;
-    c.bench_function("controller_step/quanser-2dsfj n=4 r=2", |b| {
+    c.bench_function(&format!("controller_step/{clock}"), |b| {
         b.iter(|| {
             let v = black_box(&inputs[k % inputs.len()]);
             k += 1;
@@ -37,5 +41,18 @@ fn bench(c: &mut Criterion) {
     assert!(ctrl.x_hat().iter().all(|x| x.is_finite()));
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    bench(c, "wall");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    bench(c, "thread-cpu");
+}
+
+criterion_group!(wall_clock, wall);
+criterion_group! {
+    name = thread_cpu;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_clock, thread_cpu);

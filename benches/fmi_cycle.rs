@@ -8,6 +8,7 @@ use std::ffi::{CString, c_char, c_int, c_uint, c_void};
 use std::hint::black_box;
 use std::ptr::{null, null_mut};
 
+use criterion::measurement::Measurement;
 use criterion::{Criterion, criterion_group, criterion_main};
 use fmi_layer::abi::{CallbackFunctions, Component, FMI2_CO_SIMULATION};
 use udesmc::config::Config;
@@ -51,7 +52,10 @@ fn vr(d: &fmi_layer::ModelDescription, name: &str) -> u32 {
         .value_reference
 }
 
-fn bench(c: &mut Criterion) {
+mod common;
+use common::ThreadCpuTime;
+
+fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     let d = udesmc::fmu::description(&Config::default_quanser()).expect("default designs");
     let cb = CallbackFunctions {
         logger: None,
@@ -92,7 +96,7 @@ fn bench(c: &mut Criterion) {
         let mut t = 0.0;
         let mut k = 0usize;
         let mut u = [0.0];
-        c.bench_function("fmi_cycle/quanser-2dsfj n=4 r=2", |b| {
+        c.bench_function(&format!("fmi_cycle/{clock}"), |b| {
             b.iter(|| {
                 let v = &inputs[k % inputs.len()];
                 k += 1;
@@ -114,5 +118,18 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    bench(c, "wall");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    bench(c, "thread-cpu");
+}
+
+criterion_group!(wall_clock, wall);
+criterion_group! {
+    name = thread_cpu;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_clock, thread_cpu);

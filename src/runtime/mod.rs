@@ -166,13 +166,15 @@ impl Controller {
     /// The sliding variable `sigma_hat = B^T x_hat + z_hat` (eq. 43).
     pub fn sigma(&self) -> [f64; MAX_M] {
         let g = &self.gains;
+        let (n, m) = (g.n, g.m);
+        let x_hat = &self.state.w[..n];
         let mut s = [0.0; MAX_M];
-        for (i, si) in s.iter_mut().enumerate().take(g.m) {
+        for i in 0..m {
             let mut acc = self.state.z_hat[i];
-            for j in 0..g.n {
-                acc += g.bt[i * g.n + j] * self.state.w[j];
+            for (b, x) in g.bt[i * n..(i + 1) * n].iter().zip(x_hat) {
+                acc += b * x;
             }
-            *si = acc;
+            s[i] = acc;
         }
         s
     }
@@ -180,19 +182,26 @@ impl Controller {
     /// The control of eq. 13, 45, 46 for the current estimate and reference input,
     /// saturated to `[u_min, u_max]`. Returns `(applied, unsaturated)`.
     /// An unsaturated value of NaN (a diverged state) is applied as 0 clamped into the range.
+    // The loops run over pre-sliced rows (no bounds check per element); the order of
+    // the operations is the straightforward one, `u = sum_j M_ij x_j + sum_j (...)`.
     pub fn control(&self, u_m: &[f64]) -> ([f64; MAX_M], [f64; MAX_M]) {
         let g = &self.gains;
         let (n, m) = (g.n, g.m);
+        let u_m = &u_m[..m];
+        let x_hat = &self.state.w[..n];
         let sigma = self.sigma();
+        let sigma = &sigma[..m];
         let mut applied = [0.0; MAX_M];
         let mut raw = [0.0; MAX_M];
         for i in 0..m {
             let mut u = 0.0;
-            for j in 0..n {
-                u += g.m_gain[i * n + j] * self.state.w[j];
+            for (a, x) in g.m_gain[i * n..(i + 1) * n].iter().zip(x_hat) {
+                u += a * x;
             }
+            let n_row = &g.n_gain[i * m..(i + 1) * m];
+            let k_row = &g.k_sigma[i * m..(i + 1) * m];
             for j in 0..m {
-                u += g.n_gain[i * m + j] * u_m[j] - g.k_sigma[i * m + j] * sigma[j];
+                u += n_row[j] * u_m[j] - k_row[j] * sigma[j];
             }
             if g.r > 0 {
                 u -= self.state.w[n + i];
@@ -212,42 +221,50 @@ impl Controller {
     pub fn update(&mut self, y: &[f64], u: &[f64], u_m: &[f64]) {
         let g = &self.gains;
         let (n, m, p, dim) = (g.n, g.m, g.p, g.dim);
-        let old = self.state;
+        let (y, u, u_m) = (&y[..p], &u[..m], &u_m[..m]);
         let st = &mut self.state;
-        for i in 0..dim {
-            let mut acc = 0.0;
-            let row = &g.f[i * dim..i * dim + dim];
-            for j in 0..dim {
-                acc += row[j] * old.w[j];
+        // observer: the new estimate into a local, the old one is still needed below
+        let mut w = [0.0; MAX_AUG];
+        {
+            let w_old = &st.w[..dim];
+            for i in 0..dim {
+                let mut acc = 0.0;
+                for (a, x) in g.f[i * dim..(i + 1) * dim].iter().zip(w_old) {
+                    acc += a * x;
+                }
+                for (a, x) in g.g_u[i * m..(i + 1) * m].iter().zip(u) {
+                    acc += a * x;
+                }
+                for (a, x) in g.g_y[i * p..(i + 1) * p].iter().zip(y) {
+                    acc += a * x;
+                }
+                w[i] = acc;
             }
-            for j in 0..m {
-                acc += g.g_u[i * m + j] * u[j];
-            }
-            for j in 0..p {
-                acc += g.g_y[i * p + j] * y[j];
-            }
-            st.w[i] = acc;
         }
         for i in 0..m {
             let mut acc = 0.0;
-            for j in 0..n {
-                acc += g.bt_am[i * n + j] * 0.5 * (old.w[j] + st.w[j]);
+            let row = &g.bt_am[i * n..(i + 1) * n];
+            for ((a, old), new) in row.iter().zip(&st.w[..n]).zip(&w[..n]) {
+                acc += a * 0.5 * (old + new);
             }
-            for j in 0..m {
-                acc += g.bt_bm[i * m + j] * u_m[j];
+            for (a, x) in g.bt_bm[i * m..(i + 1) * m].iter().zip(u_m) {
+                acc += a * x;
             }
-            st.z_hat[i] = old.z_hat[i] - g.ts * acc;
+            st.z_hat[i] -= g.ts * acc;
         }
+        st.w[..dim].copy_from_slice(&w[..dim]);
+        let mut x_m = [0.0; MAX_N];
         for i in 0..n {
             let mut acc = 0.0;
-            for j in 0..n {
-                acc += g.phi_m[i * n + j] * old.x_m[j];
+            for (a, x) in g.phi_m[i * n..(i + 1) * n].iter().zip(&st.x_m[..n]) {
+                acc += a * x;
             }
-            for j in 0..m {
-                acc += g.gamma_m[i * m + j] * u_m[j];
+            for (a, x) in g.gamma_m[i * m..(i + 1) * m].iter().zip(u_m) {
+                acc += a * x;
             }
-            st.x_m[i] = acc;
+            x_m[i] = acc;
         }
+        st.x_m[..n].copy_from_slice(&x_m[..n]);
     }
 
     /// The reference-model output `y_m = C x_m`.
