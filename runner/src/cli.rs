@@ -375,7 +375,7 @@ fn build_io(a: &RunArgs) -> Result<Box<dyn JointIo>, Failure> {
                 PlantSet::PaperTable1 => JointParams::paper_table1(),
             };
             if let Some(l) = a.amp_limit {
-                if !(l >= 0.0) {
+                if l.is_nan() || l < 0.0 {
                     return Err(config(format!("--amp-limit must be >= 0, got {l}")));
                 }
                 params.u_max = l;

@@ -12,7 +12,7 @@ pub fn now_ns() -> i64 {
     };
     // SAFETY: valid pointer to a timespec; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
 }
 
 /// Sleep until the absolute `CLOCK_MONOTONIC` time `deadline_ns`. Returns early

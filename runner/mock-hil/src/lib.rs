@@ -283,10 +283,9 @@ pub unsafe extern "C" fn hil_open(
     let mut guard = STATE.lock().unwrap_or_else(|e| e.into_inner());
     let mut m = Mock::from_env();
     let fail = m.enter("hil_open");
-    let r = if fail {
+    // an injected failure, or a second open of the one card
+    let r = if fail || guard.is_some() {
         MOCK_ERROR
-    } else if guard.is_some() {
-        MOCK_ERROR // already open
     } else {
         0
     };
