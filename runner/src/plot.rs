@@ -238,7 +238,7 @@ pub fn plot_file(
     if let Some(e) = eh1 {
         panels.push((
             "(d) perturbation estimate",
-            "rad/s^4",
+            "FMU units",
             vec![Series {
                 label: "e_hat[1]",
                 color: blue,
