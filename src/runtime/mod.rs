@@ -21,6 +21,10 @@ use crate::design::{Design, MAX_M, MAX_N, MAX_P, MAX_R};
 
 /// Largest augmented dimension `n + m r`.
 pub const MAX_AUG: usize = MAX_N + MAX_M * MAX_R;
+/// Largest row width of the fused observer matrix `[F | G_u | G_y]`.
+pub const OBS_WIDTH: usize = MAX_AUG + MAX_M + MAX_P;
+/// Largest row width of the fused reference-model matrix `[Phi_m | Gamma_m]`.
+pub const REF_WIDTH: usize = MAX_N + MAX_M;
 
 /// The fixed gains of a design, copied into plain arrays (row-major).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,12 +41,11 @@ pub struct Gains {
     pub dim: usize,
     /// Sample period (s).
     pub ts: f64,
-    /// Observer transition `F` (dim x dim).
-    pub f: [f64; MAX_AUG * MAX_AUG],
-    /// Observer input matrix `G_u` (dim x m).
-    pub g_u: [f64; MAX_AUG * MAX_M],
-    /// Observer output-injection matrix `G_y` (dim x p).
-    pub g_y: [f64; MAX_AUG * MAX_P],
+    /// The observer update as one matrix `[F | G_u | G_y]` (dim rows of width
+    /// `dim + m + p`), applied to `[w_hat; u; y]`: one dot product per row.
+    pub observer: [f64; MAX_AUG * OBS_WIDTH],
+    /// Row width of [`Gains::observer`].
+    pub observer_width: usize,
     /// `M` (m x n).
     pub m_gain: [f64; MAX_M * MAX_N],
     /// `N` (m x m).
@@ -55,10 +58,9 @@ pub struct Gains {
     pub bt_am: [f64; MAX_M * MAX_N],
     /// `B^T B_m` (m x m).
     pub bt_bm: [f64; MAX_M * MAX_M],
-    /// Reference model `Phi_m` (n x n).
-    pub phi_m: [f64; MAX_N * MAX_N],
-    /// Reference model `Gamma_m` (n x m).
-    pub gamma_m: [f64; MAX_N * MAX_M],
+    /// The reference model as one matrix `[Phi_m | Gamma_m]` (n rows of width `n + m`),
+    /// applied to `[x_m; u_m]`.
+    pub reference: [f64; MAX_N * REF_WIDTH],
     /// Output matrix `C` (p x n), for `y_m = C x_m`.
     pub c: [f64; MAX_P * MAX_N],
     /// Saturation lower bounds.
@@ -90,6 +92,47 @@ pub struct Controller {
     pub initial: State,
 }
 
+/// `out = mat v` for a row-major `mat` of rows of `width` (= `v.len()`), summing each
+/// row left to right. Widths up to [`OBS_WIDTH`] go through a kernel monomorphized for
+/// the width (fully unrolled, no bounds checks), others through the generic loop;
+/// both give bit-identical results.
+fn mat_vec(mat: &[f64], width: usize, v: &[f64], out: &mut [f64]) {
+    fn fixed<const W: usize>(mat: &[f64], v: &[f64], out: &mut [f64]) -> bool {
+        let Some(v) = v.first_chunk::<W>() else {
+            return false;
+        };
+        for (row, o) in mat.chunks_exact(W).zip(out.iter_mut()) {
+            let Some(row) = row.first_chunk::<W>() else {
+                return false;
+            };
+            let mut acc = 0.0;
+            for j in 0..W {
+                acc += row[j] * v[j];
+            }
+            *o = acc;
+        }
+        true
+    }
+    macro_rules! dispatch {
+        ($($w:literal)*) => {
+            match width {
+                $($w => fixed::<$w>(mat, v, out),)*
+                _ => false,
+            }
+        };
+    }
+    let done = dispatch!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32);
+    if !done && width > 0 {
+        for (row, o) in mat.chunks_exact(width).zip(out.iter_mut()) {
+            let mut acc = 0.0;
+            for (a, x) in row.iter().zip(v) {
+                acc += a * x;
+            }
+            *o = acc;
+        }
+    }
+}
+
 fn copy_into<const L: usize>(dst: &mut [f64; L], m: &nalgebra::DMatrix<f64>) {
     let cols = m.ncols();
     for i in 0..m.nrows() {
@@ -113,32 +156,34 @@ impl Controller {
             r: s.filter_order,
             dim,
             ts: s.sample_period,
-            f: [0.0; MAX_AUG * MAX_AUG],
-            g_u: [0.0; MAX_AUG * MAX_M],
-            g_y: [0.0; MAX_AUG * MAX_P],
+            observer: [0.0; MAX_AUG * OBS_WIDTH],
+            observer_width: dim + m + p,
             m_gain: [0.0; MAX_M * MAX_N],
             n_gain: [0.0; MAX_M * MAX_M],
             k_sigma: [0.0; MAX_M * MAX_M],
             bt: [0.0; MAX_M * MAX_N],
             bt_am: [0.0; MAX_M * MAX_N],
             bt_bm: [0.0; MAX_M * MAX_M],
-            phi_m: [0.0; MAX_N * MAX_N],
-            gamma_m: [0.0; MAX_N * MAX_M],
+            reference: [0.0; MAX_N * REF_WIDTH],
             c: [0.0; MAX_P * MAX_N],
             u_min: [0.0; MAX_M],
             u_max: [0.0; MAX_M],
         };
-        copy_into(&mut g.f, &d.f);
-        copy_into(&mut g.g_u, &d.g_u);
-        copy_into(&mut g.g_y, &d.g_y);
+        let mut obs = nalgebra::DMatrix::zeros(dim, dim + m + p);
+        obs.view_mut((0, 0), (dim, dim)).copy_from(&d.f);
+        obs.view_mut((0, dim), (dim, m)).copy_from(&d.g_u);
+        obs.view_mut((0, dim + m), (dim, p)).copy_from(&d.g_y);
+        copy_into(&mut g.observer, &obs);
         copy_into(&mut g.m_gain, &d.m_gain);
         copy_into(&mut g.n_gain, &d.n_gain);
         copy_into(&mut g.k_sigma, &d.k_sigma);
         copy_into(&mut g.bt, &s.plant.b.transpose());
         copy_into(&mut g.bt_am, &d.bt_am);
         copy_into(&mut g.bt_bm, &d.bt_bm);
-        copy_into(&mut g.phi_m, &d.phi_m);
-        copy_into(&mut g.gamma_m, &d.gamma_m);
+        let mut refm = nalgebra::DMatrix::zeros(n, n + m);
+        refm.view_mut((0, 0), (n, n)).copy_from(&d.phi_m);
+        refm.view_mut((0, n), (n, m)).copy_from(&d.gamma_m);
+        copy_into(&mut g.reference, &refm);
         copy_into(&mut g.c, &s.plant.c);
         g.u_min[..m].copy_from_slice(&s.u_min);
         g.u_max[..m].copy_from_slice(&s.u_max);
@@ -223,24 +268,19 @@ impl Controller {
         let (n, m, p, dim) = (g.n, g.m, g.p, g.dim);
         let (y, u, u_m) = (&y[..p], &u[..m], &u_m[..m]);
         let st = &mut self.state;
-        // observer: the new estimate into a local, the old one is still needed below
+        // observer: w+ = [F | G_u | G_y] [w; u; y], into a local (the old w is needed below)
+        let width = g.observer_width;
+        let mut v = [0.0; OBS_WIDTH];
+        v[..dim].copy_from_slice(&st.w[..dim]);
+        v[dim..dim + m].copy_from_slice(u);
+        v[dim + m..width].copy_from_slice(y);
         let mut w = [0.0; MAX_AUG];
-        {
-            let w_old = &st.w[..dim];
-            for i in 0..dim {
-                let mut acc = 0.0;
-                for (a, x) in g.f[i * dim..(i + 1) * dim].iter().zip(w_old) {
-                    acc += a * x;
-                }
-                for (a, x) in g.g_u[i * m..(i + 1) * m].iter().zip(u) {
-                    acc += a * x;
-                }
-                for (a, x) in g.g_y[i * p..(i + 1) * p].iter().zip(y) {
-                    acc += a * x;
-                }
-                w[i] = acc;
-            }
-        }
+        mat_vec(
+            &g.observer[..dim * width],
+            width,
+            &v[..width],
+            &mut w[..dim],
+        );
         for i in 0..m {
             let mut acc = 0.0;
             let row = &g.bt_am[i * n..(i + 1) * n];
@@ -253,17 +293,17 @@ impl Controller {
             st.z_hat[i] -= g.ts * acc;
         }
         st.w[..dim].copy_from_slice(&w[..dim]);
+        // reference model: x_m+ = [Phi_m | Gamma_m] [x_m; u_m]
+        let mut v = [0.0; REF_WIDTH];
+        v[..n].copy_from_slice(&st.x_m[..n]);
+        v[n..n + m].copy_from_slice(u_m);
         let mut x_m = [0.0; MAX_N];
-        for i in 0..n {
-            let mut acc = 0.0;
-            for (a, x) in g.phi_m[i * n..(i + 1) * n].iter().zip(&st.x_m[..n]) {
-                acc += a * x;
-            }
-            for (a, x) in g.gamma_m[i * m..(i + 1) * m].iter().zip(u_m) {
-                acc += a * x;
-            }
-            x_m[i] = acc;
-        }
+        mat_vec(
+            &g.reference[..n * (n + m)],
+            n + m,
+            &v[..n + m],
+            &mut x_m[..n],
+        );
         st.x_m[..n].copy_from_slice(&x_m[..n]);
     }
 
