@@ -1,0 +1,96 @@
+"""Regenerate docs/results.md and docs/figures/*.png from runs of the built FMUs.
+
+    ./tests/studies [--quick] [--scheduler ADDR] [--out docs] [--mc N] [--json FILE]
+
+Every number in the generated text is read from the runs. The co-simulations (one
+fmpy ``run_fmpy`` per Dask task) run on a ``dask.distributed`` LocalCluster (2 workers
+by default) or on the cluster at ``--scheduler ADDR`` (its workers must be able to
+import ``tests.python.studies``: start them with PYTHONPATH=<repo>).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from . import report
+from .runs import REPO
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="tests/studies", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="few plants, short horizons (the test mode)")
+    ap.add_argument("--scheduler", help="address of an existing Dask scheduler")
+    ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    ap.add_argument("--out", default=str(REPO / "docs"), help="output directory (results.md, figures/)")
+    ap.add_argument("--mc", type=int, help="Monte Carlo plants (default 1000; quick: 4)")
+    ap.add_argument("--seed", type=int, default=5, help="Monte Carlo seed")
+    ap.add_argument("--json", help="also write the summary numbers to this JSON file")
+    ap.add_argument("--controller", default=str(REPO / "target" / "fmu" / "UdeSmcController.fmu"))
+    ap.add_argument("--plant", default=str(REPO / "target" / "fmu" / "FlexibleJoint.fmu"))
+    ap.add_argument("--cache", default=str(REPO / "target" / "studies-cache"),
+                    help="where the Table 1 controller FMU is built")
+    args = ap.parse_args(argv)
+
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from dask.distributed import Client, LocalCluster
+
+    for p in (args.controller, args.plant):
+        if not Path(p).is_file():
+            print(f"{p} does not exist: run `cargo run --release -p fmu-build` first", file=sys.stderr)
+            return 2
+    table1 = build_table1(Path(args.cache))
+
+    t0 = time.time()
+    if args.scheduler:
+        client = Client(args.scheduler)
+        cluster = None
+    else:
+        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0")
+        client = Client(cluster)
+    try:
+        res = report.run_studies(client, quick=args.quick, controller=args.controller,
+                                 plant=args.plant, table1=str(table1),
+                                 n_mc=args.mc if args.mc else (4 if args.quick else 1000),
+                                 seed=args.seed, workers_desc=describe(client, args.scheduler))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    res["wall_total"] = time.time() - t0
+    out = Path(args.out)
+    report.write(res, out)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report.jsonable(res), indent=1))
+    print(f"wrote {out / 'results.md'} ({res['wall_total']:.0f} s)")
+    return 0
+
+
+def describe(client, scheduler) -> str:
+    n = len(client.scheduler_info()["workers"])
+    where = f"the Dask cluster at {scheduler}" if scheduler else "a LocalCluster"
+    return f"{where} with {n} worker process(es), 1 thread each, on a {os.cpu_count()}-CPU machine"
+
+
+def build_table1(cache: Path) -> Path:
+    """The controller FMU for configs/paper-table1.toml, built into the cache dir."""
+    cache.mkdir(parents=True, exist_ok=True)
+    cmd = ["cargo", "run", "--quiet", "--release", "-p", "fmu-build", "--", "--config",
+           str(REPO / "configs" / "paper-table1.toml"), "--out", str(cache), "--only", "controller"]
+    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    return cache / "UdeSmcController.fmu"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,263 @@
+"""The studies: which co-simulations, what is computed from them, and results.md."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import runs
+from .runs import CORNER, REPO, plant_parameters, simulate
+
+NO_LIMIT = {"u_min": -1e6, "u_max": 1e6}
+OBS = {0: "Luenberger (r = 0)", 1: "UDE r = 1", 2: "UDE r = 2"}
+SETS = {"2dsfj": "quanser-2dsfj (2DSFJ)", "table1": "paper-table1 (Table 1)"}
+
+
+def gather(client, specs):
+    """One task per co-simulation; results in the order of ``specs``."""
+    futures = client.map(simulate, specs, pure=False)
+    return client.gather(futures)
+
+
+# ---------------------------------------------------------------------------------
+def paper_specs(ctrl, plant, table1, quick):
+    """Case I and Case II, r = 0, 1, 2, for both parameter sets."""
+    t_end = 10.0 if quick else 20.0
+    specs = []
+    for pset in ("2dsfj", "table1"):
+        for case in (1, 2):
+            for r in (0, 1, 2):
+                if pset == "2dsfj":
+                    # README's paper-comparison settings: 50 rad/s, ideal encoder;
+                    # Case I with the 0.94 A limit, Case II without (peaks above 2 A).
+                    cp = {"observer_bandwidth": 50.0, "filter_order": r}
+                    u_max = 0.94 if case == 1 else 0.0
+                    if case == 2:
+                        cp.update(NO_LIMIT)
+                    c = ctrl
+                else:  # Table 1 controller FMU: 1000 rad/s, no current limit
+                    cp = {"filter_order": r}
+                    u_max, c = 0.0, table1
+                specs.append(dict(controller=c, plant=plant, h=1e-3, t_end=t_end, case=case,
+                                  controller_parameters=cp, full=True, lost_bound=1e9,
+                                  plant_parameters=plant_parameters(pset, CORNER, u_max=u_max),
+                                  tag=("paper", pset, case, r)))
+    return specs
+
+
+def sweep_specs(ctrl, plant, quick):
+    periods = [5e-4, 2e-3, 1e-2] if quick else [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2]
+    t_end = 4.0 if quick else 10.0
+    specs = []
+    for design in (0, 1):
+        for r in ((2,) if quick else (1, 2)):
+            for T in periods:
+                specs.append(dict(controller=ctrl, plant=plant, h=T, t_end=t_end, case=1,
+                                  controller_parameters={"observer_bandwidth": 50.0, "filter_order": r,
+                                                         "sample_period": T, "observer_design": design},
+                                  plant_parameters=plant_parameters("2dsfj", CORNER, u_max=0.94),
+                                  tag=("sweep", design, r, T)))
+    return specs
+
+
+def bandwidth_specs(ctrl, plant, quick):
+    bws = [35.0, 100.0] if quick else [20.0, 35.0, 50.0, 70.0, 100.0]
+    encs = [0, 1024] if quick else [0, 4096, 1024]
+    t_end = 4.0 if quick else 20.0
+    specs = []
+    for r in (1, 2):
+        for enc in encs:
+            for bw in bws:
+                specs.append(dict(controller=ctrl, plant=plant, h=1e-3, t_end=t_end, case=1,
+                                  controller_parameters={"observer_bandwidth": bw, "filter_order": r},
+                                  plant_parameters=plant_parameters("2dsfj", CORNER, u_max=0.94,
+                                                                    encoder_counts=enc),
+                                  tag=("bw", r, enc, bw)))
+    return specs
+
+
+def mc_factors(n, seed):
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(0.9, 1.1, size=(n, len(runs.PARAMS)))
+    return [dict(zip(runs.PARAMS, map(float, row))) for row in f]
+
+
+def mc_specs(ctrl, plant, factors, quick):
+    t_end = 3.0 if quick else 10.0
+    return [dict(controller=ctrl, plant=plant, h=1e-3, t_end=t_end, case=1,
+                 controller_parameters={"observer_bandwidth": 50.0, "filter_order": r},
+                 plant_parameters=plant_parameters("2dsfj", f, u_max=0.94), tag=("mc", i, r))
+            for i, f in enumerate(factors) for r in (0, 1, 2)]
+
+
+def mc_table(results) -> dict:
+    """Per observer: fraction stable, quantiles of RMS error and peak current."""
+    tab = {}
+    for r in (0, 1, 2):
+        rs = [x for x in results if x["spec"]["tag"][2] == r]
+        rms = np.array([x["rms_err"] for x in rs])
+        pk = np.array([x["peak_u"] for x in rs])
+        q = [0, 5, 50, 95, 100]
+        tab[r] = dict(n=len(rs), stable=sum(x["stable"] for x in rs),
+                      rms=[float(np.percentile(rms, p)) for p in q],
+                      peak=[float(np.percentile(pk, p)) for p in q])
+    return tab
+
+
+def fmt_mc_table(tab) -> str:
+    lines = ["| observer | stable | RMS error (rad): min / 5 % / median / 95 % / max | peak current (A): min / 5 % / median / 95 % / max |",
+             "|---|---|---|---|"]
+    for r, t in tab.items():
+        lines.append(f"| {OBS[r]} | {t['stable']}/{t['n']} | " + " / ".join(f"{v:.3g}" for v in t["rms"])
+                     + " | " + " / ".join(f"{v:.3g}" for v in t["peak"]) + " |")
+    return "\n".join(lines)
+
+
+def cert_specs(ctrl, plant, quick):
+    t_end = 10.0 if quick else 20.0
+    specs = []
+    for case in (1, 2):
+        for r in (1, 2):
+            cp = {"filter_order": r}  # the default configuration otherwise (35 rad/s)
+            u_max = 0.94
+            if case == 2:
+                cp.update(NO_LIMIT)
+                u_max = 0.0
+            specs.append(dict(controller=ctrl, plant=plant, h=1e-3, t_end=t_end, case=case, full=True,
+                              controller_parameters=cp, lost_bound=1e9,
+                              plant_parameters=plant_parameters("2dsfj", CORNER, u_max=u_max),
+                              tag=("cert", case, r)))
+    return specs
+
+
+def design_report(config_text: str) -> dict:
+    """Run `cargo run --example design_report -- CONFIG`; parse the certificate lines."""
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
+        f.write(config_text)
+    try:
+        p = subprocess.run(["cargo", "run", "--quiet", "--release", "--example", "design_report", "--", f.name],
+                           cwd=REPO, capture_output=True, text=True, check=True)
+    finally:
+        Path(f.name).unlink()
+    txt = p.stdout
+    disc = re.search(r"certificate \(disc\.\).*?ultimate bound radius per unit mu = ([0-9.e+-]+)", txt)
+    peak = re.search(r"tight peak bound of the estimation error per unit mu = ([0-9.e+-]+)", txt)
+    cont = re.search(r"2\|\|P\|\|/lambda_1 = ([0-9.e+-]+)", txt)
+    return dict(radius=float(disc.group(1)), peak=float(peak.group(1)),
+                cont=float(cont.group(1)) if cont else math.nan)
+
+
+def certificate(res, model, rep, T):
+    """mu = max |e^(r)| (differences of the true e) and the observed augmented error."""
+    tr = res["trace"]
+    r = res["spec"]["tag"][2]
+    e = runs.true_perturbation(tr, model["a"], model["b"])
+    der = [e]
+    for _ in range(r):
+        der.append(np.diff(der[-1]) / T)
+    n = len(der[r])
+    mu = float(np.max(np.abs(der[r])))
+    comps = [tr[f"plant.z[{j}]"][:n] - tr[f"controller.x_hat[{j}]"][:n] for j in range(1, 5)]
+    comps += [der[j][:n] - tr[f"controller.e_hat[{j + 1}]"][:n] for j in range(r)]
+    w = np.sqrt(np.sum(np.stack(comps) ** 2, axis=0))
+    return dict(mu=mu, observed=float(np.max(w)), lyap=rep["radius"] * mu, tight=rep["peak"] * mu,
+                radius=rep["radius"], peak=rep["peak"])
+
+
+# ---------------------------------------------------------------------------------
+def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers_desc):
+    from dask.distributed import Client, LocalCluster
+
+    res = {"ctrl_paths": {"2dsfj": controller, "table1": table1}, "quick": quick, "workers": workers_desc, "seed": seed, "n_mc": n_mc, "wall": {}}
+    t = time.time()
+    specs = paper_specs(controller, plant, table1, quick) + cert_specs(controller, plant, quick)
+    out = gather(client, specs)
+    res["paper"] = {x["spec"]["tag"][1:]: x for x in out if x["spec"]["tag"][0] == "paper"}
+    cert_runs = [x for x in out if x["spec"]["tag"][0] == "cert"]
+    res["wall"]["paper"] = time.time() - t
+
+    t = time.time()
+    out = gather(client, sweep_specs(controller, plant, quick) + bandwidth_specs(controller, plant, quick))
+    res["sweep"] = [x for x in out if x["spec"]["tag"][0] == "sweep"]
+    res["bw"] = [x for x in out if x["spec"]["tag"][0] == "bw"]
+    res["wall"]["sweeps"] = time.time() - t
+
+    # Certificate: the design report of the default configuration, r = 1 and r = 2.
+    base = (REPO / "configs" / "quanser-2dsfj.toml").read_text()
+    model = runs.nominal_model(controller)
+    res["cert"] = []
+    reports = {}
+    for x in cert_runs:
+        r = x["spec"]["tag"][2]
+        if r not in reports:
+            reports[r] = design_report(re.sub(r"(?m)^filter_order\s*=.*$", f"filter_order = {r}", base))
+        rep = reports[r]
+        c = certificate(x, model, rep, 1e-3)
+        c.update(case=x["spec"]["tag"][1], r=r)
+        res["cert"].append(c)
+
+    # Monte Carlo on the main client; determinism: the same seed on 1 and on 2 workers.
+    factors = mc_factors(n_mc, seed)
+    t = time.time()
+    mc = gather(client, mc_specs(controller, plant, factors, quick))
+    res["wall"]["mc"] = time.time() - t
+    res["mc"] = mc
+    res["mc_table"] = mc_table(mc)
+    n_check = n_mc if quick else min(n_mc, 12)
+    check = factors[:n_check]
+    tables = {}
+    for nw in (1, 2):
+        with LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
+                Client(cl) as c:
+            t = time.time()
+            tables[nw] = mc_table(gather(c, mc_specs(controller, plant, check, quick)))
+            res["wall"][f"mc_check_{nw}"] = time.time() - t
+    tables["main"] = mc_table(mc[: 3 * n_check])
+    res["mc_check"] = dict(n=n_check, tables=tables,
+                           agree=fmt_mc_table(tables[1]) == fmt_mc_table(tables[2]) == fmt_mc_table(tables["main"]),
+                           identical=tables[1] == tables[2] == tables["main"])
+    res["summary"] = summarize(res)
+    return res
+
+
+def rms(x):
+    return float(np.sqrt(np.mean(np.asarray(x) ** 2)))
+
+
+def summarize(res) -> dict:
+    s = {}
+    P = res["paper"]
+    for pset in ("2dsfj", "table1"):
+        for case in (1, 2):
+            for r in (0, 1, 2):
+                x = P[(pset, case, r)]
+                s[f"{pset}_case{case}_r{r}_rms"] = x["rms_err"]
+                s[f"{pset}_case{case}_r{r}_peak_u"] = x["peak_u"]
+                tr = x["trace"]
+                s[f"{pset}_case{case}_r{r}_est_rms"] = rms(tr["plant.z[1]"] - tr["controller.x_hat[1]"])
+    s["mc_all_stable"] = {r: t["stable"] == t["n"] for r, t in res["mc_table"].items()}
+    s["mc_agree"] = res["mc_check"]["agree"]
+    return s
+
+
+def jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items() if k != "trace"}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return None
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+from .write import write  # noqa: E402,F401

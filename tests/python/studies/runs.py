@@ -1,0 +1,154 @@
+"""One co-simulation per call: the scenarios of the studies, on the fmpy master of
+``tests/python/cosim.py`` (``run_fmpy``). Every function here is a pure function of its
+arguments (no global state), so it can run as a Dask task on any worker."""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[3]
+if str(REPO / "tests" / "python") not in sys.path:
+    sys.path.insert(0, str(REPO / "tests" / "python"))
+
+from cosim import CLOSED_LOOP, run_fmpy  # noqa: E402
+
+# --- the two parameter sets (README "The two parameter sets"; MgL = J_l) ------------
+PLANTS = {
+    "2dsfj": dict(K_t=8.925, K_s=9.0, J_m=0.06373, D_m=4.5, J_l=0.23041858, D_l=0.070364),
+    "table1": dict(K_t=0.119, K_s=9.0, J_m=931e-6, D_m=4.5, J_l=0.230, D_l=0.07),
+}
+#: README's corner plant: K_t -10 %, K_s +10 %, J_m +10 %, J_l +10 %, D_m -10 %, D_l +10 %.
+CORNER = dict(K_t=0.9, K_s=1.1, J_m=1.1, D_m=0.9, J_l=1.1, D_l=1.1)
+PARAMS = ["K_t", "K_s", "J_m", "D_m", "J_l", "D_l"]
+
+
+def plant_parameters(nominal: str, factors: dict, *, u_max: float, encoder_counts: int = 0):
+    """Plant FMU parameters: the nominal set scaled by ``factors``; MgL = J_l nominal
+    (the paper's ``- sin x1`` term) scaled with J_l."""
+    p = {k: PLANTS[nominal][k] * factors.get(k, 1.0) for k in PARAMS}
+    p["MgL"] = PLANTS[nominal]["J_l"] * factors.get("J_l", 1.0)
+    p["u_max"] = u_max
+    p["encoder_counts"] = int(encoder_counts)
+    return p
+
+
+def disturbance_case2(t: float) -> float:
+    """The paper's Case II input disturbance."""
+    return 0.25 * math.sin(2.0 * t) + math.cos(0.5 * t) - 1.0
+
+
+def square_wave(t: float) -> float:
+    """+/-0.5 rad, 10 s period (README's scenario)."""
+    return 0.5 if (t % 10.0) < 5.0 else -0.5
+
+
+def nominal_model(controller_fmu: str) -> dict:
+    """Start values of the controller FMU's parameters (A, B, ...), read from its
+    modelDescription.xml: the nominal phase-variable model y'''' = -a z + b u."""
+    with zipfile.ZipFile(controller_fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    start = {}
+    for sv in root.iter("ScalarVariable"):
+        for child in sv:
+            if "start" in child.attrib:
+                start[sv.attrib["name"]] = float(child.attrib["start"])
+    n = max(int(m.group(1)) for k in start if (m := re.fullmatch(r"A\[(\d+),\d+\]", k)))
+    a = np.array([-start[f"A[{n},{j}]"] for j in range(1, n + 1)])
+    b = start[f"B[{n},1]"]
+    return {"n": n, "a": a, "b": b, "start": start}
+
+
+LOG_SHORT = ["plant.y", "plant.z[1]", "controller.y_m", "plant.u"]
+LOG_FULL = LOG_SHORT + [
+    "controller.x_m[1]",
+    "controller.x_hat[1]",
+    "controller.x_hat[2]",
+    "controller.x_hat[3]",
+    "controller.x_hat[4]",
+    "controller.e_hat[1]",
+    "controller.e_hat[2]",
+    "controller.e_hat[3]",
+    "plant.z[2]",
+    "plant.z[3]",
+    "plant.z[4]",
+    "plant.dz4",
+]
+
+
+def simulate(spec: dict) -> dict:
+    """One closed-loop co-simulation (one Dask task).
+
+    ``spec``: controller (FMU path), plant (FMU path), h, t_end, controller_parameters,
+    plant_parameters, case (1: no disturbance, 2: Case II), full (log the traces),
+    skip (settling time excluded from the RMS, s). Returns summary numbers, and the
+    traces when ``full``; ``status`` is "ok", "refused" (fmi2Error at initialization:
+    the design checks refused the sampled-data design) or "failed".
+    """
+    from fmpy.fmi1 import FMICallException
+
+    case = spec.get("case", 1)
+    inputs = {"controller.u_m": square_wave}
+    if case == 2:
+        inputs["plant.d"] = disturbance_case2
+    params = {f"controller.{k}": v for k, v in spec["controller_parameters"].items()}
+    params.update({f"plant.{k}": v for k, v in spec["plant_parameters"].items()})
+    log = LOG_FULL if spec.get("full") else LOG_SHORT
+    out = {"spec": {k: v for k, v in spec.items() if k not in ("controller", "plant")}}
+    try:
+        r = run_fmpy(
+            {"controller": spec["controller"], "plant": spec["plant"]},
+            CLOSED_LOOP,
+            h=spec["h"],
+            t_end=spec["t_end"],
+            parameters=params,
+            inputs=inputs,
+            log=log,
+        )
+    except FMICallException as exc:
+        chain, c = [], exc
+        while c is not None:  # run_fmpy's cleanup (fmi2Terminate) may raise over the cause
+            chain.append(str(c))
+            c = c.__context__
+        if any("exitinitializationmode" in m.lower() for m in chain):
+            exc = " <- ".join(reversed(chain))
+            out.update(status="refused", reason=exc)
+        else:
+            out.update(status="failed", reason=str(exc))
+        return out
+    t = r["time"]
+    err = r["plant.z[1]"] - r["controller.y_m"]
+    u_max = spec["plant_parameters"].get("u_max", 0.0)
+    i_cmd = r["plant.u"]
+    i_applied = np.clip(i_cmd, -u_max, u_max) if u_max > 0 else i_cmd.copy()
+    finite = bool(np.all(np.isfinite(err)) and np.all(np.isfinite(i_cmd)))
+    peak_err = float(np.max(np.abs(err))) if finite else math.inf
+    stable = finite and peak_err < spec.get("lost_bound", 0.25)
+    out.update(
+        status="ok",
+        stable=stable,
+        rms_err=float(np.sqrt(np.mean(err**2))) if finite else math.inf,
+        peak_err=peak_err,
+        rms_u=float(np.sqrt(np.mean(i_applied**2))) if finite else math.inf,
+        peak_u=float(np.max(np.abs(i_applied))) if finite else math.inf,
+    )
+    if spec.get("full"):
+        out["trace"] = {k: v for k, v in r.items()}
+        # The controller's applied (saturated) command: the u of its nominal model. The
+        # disturbance d is part of the lumped perturbation e (that is what e_hat estimates).
+        out["trace"]["i_applied"] = i_applied
+    return out
+
+
+def true_perturbation(trace: dict, a: np.ndarray, b: float) -> np.ndarray:
+    """e = (dz4 + a . z) / b - u_applied, at each logged instant (the end of a step,
+    with the current applied over that step); u_applied is the clamped command, so the
+    input disturbance d is inside e, as it is in the controller's model."""
+    z = np.stack([trace[f"plant.z[{j}]"] for j in range(1, 5)])
+    return (trace["plant.dz4"] + a @ z) / b - trace["i_applied"]

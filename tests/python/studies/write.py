@@ -1,0 +1,268 @@
+"""Figures (matplotlib, Agg) and docs/results.md, every number from the runs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import runs
+
+DPI = 90
+OBS = {0: "Luenberger (r = 0)", 1: "UDE r = 1", 2: "UDE r = 2"}
+SETS = {"2dsfj": "quanser-2dsfj (2DSFJ, 50 rad/s)", "table1": "paper-table1 (Table 1, 1000 rad/s)"}
+STY = {0: dict(color="0.4", ls=":"), 1: dict(color="tab:red", ls="--"), 2: dict(color="tab:green", ls="-")}
+
+
+def g(x):
+    if isinstance(x, str):
+        return x
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "inf"
+    return f"{x:.3g}"
+
+
+def _dec(tr, key, k=10):
+    return tr["time"][::k], tr[key][::k]
+
+
+def figures(res, out: Path, models):
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    P = res["paper"]
+    names = {}
+    for pset in ("2dsfj", "table1"):
+        a, b = models[pset]["a"], models[pset]["b"]
+        # Fig. 3: Case I, Luenberger vs r = 1.
+        fig, ax = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
+        for r in (0, 1):
+            tr = P[(pset, 1, r)]["trace"]
+            ax[0].plot(*_dec(tr, "plant.z[1]"), label=f"x_1, {OBS[r]}", **STY[r])
+            ax[1].plot(tr["time"][::10], (tr["plant.z[1]"] - tr["controller.x_hat[1]"])[::10], label=OBS[r], **STY[r])
+            ax[2].plot(*_dec(tr, "i_applied"), label=OBS[r], **STY[r])
+        ax[0].plot(*_dec(tr, "controller.x_m[1]"), color="tab:blue", lw=0.8, label="x_m1")
+        ax[0].set_ylabel("rad"); ax[1].set_ylabel("x_1 - x_hat_1 (rad)"); ax[2].set_ylabel("u (A)")
+        ax[2].set_xlabel("t (s)")
+        for x in ax:
+            x.legend(fontsize=7, loc="upper right"); x.grid(alpha=0.3)
+        fig.suptitle(f"Fig. 3, Case I, {SETS[pset]}")
+        names[("fig3", pset)] = _save(fig, out, f"fig3_{pset}.png")
+
+        # Fig. 4: Case II, r = 1.
+        tr = P[(pset, 2, 1)]["trace"]
+        e = runs.true_perturbation(tr, a, b)
+        fig, ax = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+        ax[0].plot(*_dec(tr, "plant.z[1]"), label="x_1"); ax[0].plot(*_dec(tr, "controller.x_m[1]"), ls=":", label="x_m1")
+        ax[1].plot(tr["time"][::10], (tr["plant.z[1]"] - tr["controller.x_hat[1]"])[::10])
+        ax[2].plot(*_dec(tr, "i_applied"))
+        ax[3].plot(tr["time"][::10], e[::10], label="e (true)"); ax[3].plot(*_dec(tr, "controller.e_hat[1]"), ls=":", label="e_hat")
+        for x, l in zip(ax, ["rad", "x_1 - x_hat_1 (rad)", "u (A)", "e (A)"]):
+            x.set_ylabel(l); x.grid(alpha=0.3)
+        ax[0].legend(fontsize=7); ax[3].legend(fontsize=7); ax[3].set_xlabel("t (s)")
+        fig.suptitle(f"Fig. 4, Case II, UDE r = 1, {SETS[pset]}")
+        names[("fig4", pset)] = _save(fig, out, f"fig4_{pset}.png")
+
+        # Fig. 5: Case II, perturbation estimation error r = 1 vs r = 2.
+        fig, ax = plt.subplots(1, 1, figsize=(7, 3))
+        for r in (1, 2):
+            tr = P[(pset, 2, r)]["trace"]
+            e = runs.true_perturbation(tr, a, b)
+            ax.plot(tr["time"][::10], (e - tr["controller.e_hat[1]"])[::10], label=OBS[r], **STY[r])
+        ax.set_ylabel("e - e_hat (A)"); ax.set_xlabel("t (s)"); ax.legend(fontsize=7); ax.grid(alpha=0.3)
+        ax.set_title(f"Fig. 5, Case II, {SETS[pset]}", fontsize=10)
+        names[("fig5", pset)] = _save(fig, out, f"fig5_{pset}.png")
+
+        # Fig. 8: model-following error and control, r = 1 vs r = 2, Case II.
+        fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for r in (1, 2):
+            tr = P[(pset, 2, r)]["trace"]
+            ax[0].plot(tr["time"][::10], (tr["plant.z[1]"] - tr["controller.x_m[1]"])[::10], label=OBS[r], **STY[r])
+            ax[1].plot(*_dec(tr, "i_applied"), label=OBS[r], **STY[r])
+        ax[0].set_ylabel("x_1 - x_m1 (rad)"); ax[1].set_ylabel("u (A)"); ax[1].set_xlabel("t (s)")
+        for x in ax:
+            x.legend(fontsize=7); x.grid(alpha=0.3)
+        fig.suptitle(f"Fig. 8, Case II, {SETS[pset]}")
+        names[("fig8", pset)] = _save(fig, out, f"fig8_{pset}.png")
+
+    # Sample-period sweep.
+    fig, ax = plt.subplots(1, 1, figsize=(7, 3.5))
+    for design, ls in ((0, "-"), (1, "--")):
+        for r, c in ((1, "tab:red"), (2, "tab:green")):
+            pts = [(x["spec"]["tag"][3], x["rms_err"]) for x in res["sweep"]
+                   if x["spec"]["tag"][1:3] == (design, r) and x["status"] == "ok" and x["stable"]]
+            if pts:
+                ax.loglog([p[0] * 1e3 for p in pts], [p[1] for p in pts], ls=ls, color=c, marker="o",
+                          label=f"r = {r}, {'discrete design' if design == 0 else 'emulated continuous'}")
+    ax.set_xlabel("sample period (ms)"); ax.set_ylabel("RMS y - y_m (rad)"); ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7); ax.set_title("Sample-period sweep (stable runs only; see the table)", fontsize=10)
+    names["sweep"] = _save(fig, out, "sweep.png")
+
+    # Bandwidth vs quantization.
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    encs = sorted({x["spec"]["tag"][2] for x in res["bw"]})
+    for r, c in ((1, "tab:red"), (2, "tab:green")):
+        for enc, ls in zip(encs, ("-", "--", ":")):
+            pts = sorted((x["spec"]["tag"][3], x["rms_err"], x["rms_u"]) for x in res["bw"] if x["spec"]["tag"][1:3] == (r, enc))
+            lab = f"r = {r}, {'ideal' if enc == 0 else f'{enc} counts'}"
+            ax[0].semilogy([p[0] for p in pts], [p[1] for p in pts], ls=ls, color=c, marker="o", label=lab)
+            ax[1].plot([p[0] for p in pts], [p[2] for p in pts], ls=ls, color=c, marker="o", label=lab)
+    ax[0].set_ylabel("RMS y - y_m (rad)"); ax[1].set_ylabel("RMS current (A)")
+    for x in ax:
+        x.set_xlabel("observer bandwidth (rad/s)"); x.grid(alpha=0.3)
+    ax[0].legend(fontsize=6)
+    names["bw"] = _save(fig, out, "bandwidth.png")
+
+    # Monte Carlo histograms.
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    for r in (0, 1, 2):
+        rs = [x for x in res["mc"] if x["spec"]["tag"][2] == r]
+        v = np.array([x["rms_err"] for x in rs]); v = v[np.isfinite(v)]
+        ax[0].hist(np.log10(v), bins=30, alpha=0.6, label=OBS[r], color=STY[r]["color"])
+        ax[1].hist([x["peak_u"] for x in rs], bins=30, alpha=0.6, label=OBS[r], color=STY[r]["color"])
+    ax[0].set_xlabel("log10 RMS y - y_m (rad)"); ax[1].set_xlabel("peak current (A)")
+    ax[0].legend(fontsize=7)
+    fig.suptitle(f"Monte Carlo, {res['n_mc']} plants in the +/-10 % box")
+    names["mc"] = _save(fig, out, "montecarlo.png")
+    return names
+
+
+def _save(fig, out, name):
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=DPI)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return f"figures/{name}"
+
+
+def write(res, out: Path):
+    models = {k: runs.nominal_model(v) for k, v in res["ctrl_paths"].items()}
+    names = figures(res, out / "figures", models)
+    P, S, W = res["paper"], res["summary"], res["wall"]
+    L = []
+    add = L.append
+    add("# Results: the paper reproduced with the FMUs, and the studies it lacks\n")
+    add("Generated by `./tests/studies" + (" --quick" if res["quick"] else "") + "` from co-simulations of the built "
+        "FMUs (`target/fmu/*.fmu`; the Table 1 controller built with `--config configs/paper-table1.toml`) "
+        "on the fmpy master of `tests/python/cosim.py`, run as one Dask task per co-simulation on "
+        f"{res['workers']}. Every number below is read from those runs; do not edit by hand.\n")
+    if res["quick"]:
+        add("**Quick mode**: short horizons and few plants; the numbers are not the documented ones.\n")
+    add("Common scenario (README, *Measured closed-loop performance*): 1 ms sample period, reference poles "
+        "{-5,-6,-7,-8}, `k = 10`, square-wave reference +/-0.5 rad with a 10 s period, the corner plant "
+        "(`K_t` -10 %, `K_s` +10 %, `J_m` +10 %, `J_l` +10 %, `D_m` -10 %, `D_l` +10 %, `MgL = J_l`), ideal encoder "
+        "unless stated. RMS error is of `x_1 - x_m1 = y - y_m` (exact link angle). The true perturbation is "
+        "`e = (dz4 + a.z)/b - u_applied` with `a`, `b` from the controller FMU's start values.\n")
+    add("## Which figure uses which parameter set\n")
+    add("| figure | 2DSFJ (`quanser-2dsfj`, 50 rad/s; Case I with the 0.94 A limit, Case II without) | Table 1 (`paper-table1`, 1000 rad/s, no current limit) |")
+    add("|---|---|---|")
+    for f, what in (("fig3", "Fig. 3 (Case I, Luenberger vs r = 1)"), ("fig4", "Fig. 4 (Case II, r = 1)"),
+                    ("fig5", "Fig. 5 (Case II, e - e_hat, r = 1 vs r = 2)"), ("fig8", "Fig. 8 (Case II, x_1 - x_m1 and u, r = 1 vs r = 2)")):
+        add(f"| {what} | [{names[(f, '2dsfj')]}]({names[(f, '2dsfj')]}) | [{names[(f, 'table1')]}]({names[(f, 'table1')]}) |")
+    add("")
+    add("## Reproducing Section 7\n")
+    add("| set | case | observer | RMS x_1 - x_m1 (rad) | RMS x_1 - x_hat_1 (rad) | RMS e - e_hat (A) | peak current (A) |")
+    add("|---|---|---|---|---|---|---|")
+    for pset in ("2dsfj", "table1"):
+        a, b = models[pset]["a"], models[pset]["b"]
+        for case in (1, 2):
+            for r in (0, 1, 2):
+                x = P[(pset, case, r)]
+                tr = x["trace"]
+                ee = runs.true_perturbation(tr, a, b) - tr["controller.e_hat[1]"]
+                ee_s = g(float(np.sqrt(np.mean(ee ** 2)))) if r > 0 else "-"
+                add(f"| {pset} | {'I' if case == 1 else 'II'} | {OBS[r]} | {g(x['rms_err'])} | "
+                    f"{g(S[f'{pset}_case{case}_r{r}_est_rms'])} | {ee_s} | {g(x['peak_u'])} |")
+    add("")
+    for pset in ("2dsfj", "table1"):
+        f1 = P[(pset, 1, 1)]["rms_err"] / P[(pset, 1, 2)]["rms_err"]
+        f2 = P[(pset, 2, 1)]["rms_err"] / P[(pset, 2, 2)]["rms_err"]
+        lf = P[(pset, 1, 0)]["rms_err"] / P[(pset, 1, 1)]["rms_err"]
+        add(f"* **{SETS[pset]}**: in Case I the proposed observer (r = 1) has {g(lf)} times less model-following "
+            f"error than Luenberger; the second-order filter reduces it by a factor **{g(f1)}** (Case I) and "
+            f"**{g(f2)}** (Case II, Fig. 8) against the first order. The paper reports 3 on hardware (Fig. 8).")
+    add("")
+    add("## Sample period sweep (0.1 ms .. 10 ms)\n")
+    add("2DSFJ corner plant, Case I, 0.94 A limit, 50 rad/s, communication step = sample period, "
+        f"{res['sweep'][0]['spec']['t_end']:g} s. `refused`: `fmi2ExitInitializationMode` returned fmi2Error "
+        "(the design check found the nominal sampled-data loop unstable); `lost`: ran but |y - y_m| exceeded 0.25 rad.\n")
+    periods = sorted({x["spec"]["tag"][3] for x in res["sweep"]})
+    add("| design | r | " + " | ".join(f"{T * 1e3:g} ms" for T in periods) + " |")
+    add("|---|---|" + "---|" * len(periods))
+    breaks = []
+    for design in (0, 1):
+        for r in sorted({x["spec"]["tag"][2] for x in res["sweep"]}):
+            row = {x["spec"]["tag"][3]: x for x in res["sweep"] if x["spec"]["tag"][1:3] == (design, r)}
+            cells = []
+            for T in periods:
+                x = row[T]
+                cells.append(x["status"] if x["status"] != "ok" else (g(x["rms_err"]) if x["stable"] else "lost"))
+            dn = "discrete" if design == 0 else "emulated continuous"
+            add(f"| {dn} | {r} | " + " | ".join(cells) + " |")
+            good = [T for T in periods if row[T]["status"] == "ok" and row[T]["stable"]]
+            bad = [T for T in periods if not (row[T]["status"] == "ok" and row[T]["stable"])]
+            first_bad = min([T for T in bad if T > min(good, default=0)], default=None) if good else None
+            breaks.append(f"{dn}, r = {r}: stable up to {g(max(good) * 1e3) if good else 'none'} ms"
+                          + (f", first fails at {g(first_bad * 1e3)} ms ({row[first_bad]['status'] if row[first_bad]['status'] != 'ok' else 'lost'})" if first_bad else ""))
+    add("")
+    add("Where each breaks: " + "; ".join(breaks) + f". ![sweep]({names['sweep']})\n")
+    add("## Observer bandwidth against encoder quantization\n")
+    add(f"2DSFJ corner plant, Case I, 0.94 A limit, {res['bw'][0]['spec']['t_end']:g} s. RMS error (rad) / RMS current (A):\n")
+    bws = sorted({x["spec"]["tag"][3] for x in res["bw"]})
+    encs = sorted({x["spec"]["tag"][2] for x in res["bw"]})
+    add("| r | encoder | " + " | ".join(f"{b:g} rad/s" for b in bws) + " |")
+    add("|---|---|" + "---|" * len(bws))
+    best = {}
+    for r in (1, 2):
+        for enc in encs:
+            row = {x["spec"]["tag"][3]: x for x in res["bw"] if x["spec"]["tag"][1:3] == (r, enc)}
+            add(f"| {r} | {'ideal' if enc == 0 else enc} | " + " | ".join(f"{g(row[b]['rms_err'])} / {g(row[b]['rms_u'])}" for b in bws) + " |")
+            best[(r, enc)] = min(bws, key=lambda b: row[b]["rms_err"])
+    add("")
+    add("Best bandwidth (lowest RMS error) per row: " + "; ".join(
+        f"r = {r}, {'ideal' if e == 0 else f'{e} counts'}: {b:g} rad/s" for (r, e), b in best.items()) + ".")
+    if (2, 4096) in best:
+        add(f" The default configuration uses 35 rad/s with r = 2; with a 4096-count encoder the measured best is "
+            f"**{best[(2, 4096)]:g} rad/s**" + (" - the default is confirmed." if best[(2, 4096)] == 35.0 else
+                                                   " - the default should be revisited.") )
+    add(f"\n![bandwidth]({names['bw']})\n")
+    add("## Monte Carlo over the +/-10 % box\n")
+    mcs = res["mc"][0]["spec"]
+    add(f"**{res['n_mc']} plants** (each of `K_t, K_s, J_m, D_m, J_l, D_l` uniform in [0.9, 1.1] x nominal, 2DSFJ, "
+        f"`MgL = J_l`; seed {res['seed']}), Case I, 0.94 A limit, 50 rad/s, ideal encoder, {mcs['t_end']:g} s per run; "
+        f"stable = |y - y_m| < 0.25 rad throughout. {3 * res['n_mc']} co-simulations, one Dask task each, on "
+        f"{res['workers']}: wall time **{W['mc']:.0f} s** ({W['mc'] / (3 * res['n_mc']):.2f} s per co-simulation).\n")
+    add(fmt_mc_table(res["mc_table"]))
+    ck = res["mc_check"]
+    add(f"\nDeterminism: the first {ck['n']} plants of the same seed, run on a 1-worker LocalCluster "
+        f"({W['mc_check_1']:.0f} s) and on a 2-worker LocalCluster ({W['mc_check_2']:.0f} s), give "
+        + ("**the same table** (bit-identical numbers) as each other and as the main run." if ck["identical"] else
+           ("the same printed table." if ck["agree"] else "**different tables** (see the JSON).")) + "\n")
+    add(f"![montecarlo]({names['mc']})\n")
+    add("## The Section 6 certificate against the observed error\n")
+    add("Default configuration (`configs/quanser-2dsfj.toml`: 35 rad/s, discrete design; r set to 1 or 2), corner "
+        "plant. The design report (`cargo run --example design_report -- CONFIG`, the same text the FMU logs in "
+        "`logDesign`) gives the discrete certificate per unit `mu`: the Lyapunov ultimate-bound radius and the "
+        "tight peak bound `sum_k ||F^k G_e||`. `mu = max |e^(r)|` is measured from the true `e` by r-th differences "
+        "at the 1 ms samples (the held current makes `e` jump at every sample, so this `mu` is large); the observed "
+        "error is `max_t ||[z - x_hat; e - e_hat_1; ...; e^(r-1) - e_hat_r]||` in phase-variable coordinates.\n")
+    add("| case | r | radius / mu (Lyapunov) | peak / mu (tight) | measured mu | Lyapunov bound | tight bound | observed max error | tight / observed |")
+    add("|---|---|---|---|---|---|---|---|---|")
+    for c in res["cert"]:
+        add(f"| {'I' if c['case'] == 1 else 'II'} | {c['r']} | {g(c['radius'])} | {g(c['peak'])} | {g(c['mu'])} | "
+            f"{g(c['lyap'])} | {g(c['tight'])} | {g(c['observed'])} | {g(c['tight'] / c['observed'])} |")
+    ok = all(c["observed"] <= c["tight"] for c in res["cert"])
+    add("\n" + ("Every observed error is below the tight bound, which is " + ", ".join(
+        f"{g(c['tight'] / c['observed'])}x" for c in res["cert"]) + " the observed peak; the Lyapunov radius is "
+        + ", ".join(f"{g(c['lyap'] / c['observed'])}x" for c in res["cert"]) + " (conservative by that much)."
+        if ok else "**An observed error exceeds the tight bound** (see the table): the measured mu "
+        "(differences at 1 ms) understates the true sup of e^(r) within a sample.") + "\n")
+    add("## Wall times\n")
+    add(f"Paper figures and certificate runs {W['paper']:.0f} s, sweeps {W['sweeps']:.0f} s, Monte Carlo {W['mc']:.0f} s, "
+        f"total {res.get('wall_total', float('nan')):.0f} s (including cluster start-up and the Table 1 FMU build).\n")
+    (out / "results.md").write_text("\n".join(L))
+
+
+from .report import fmt_mc_table  # noqa: E402
