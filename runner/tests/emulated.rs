@@ -54,11 +54,10 @@ fn bad_usage_and_configuration_exit_2() {
     ];
     for (args, expect) in cases {
         let mut c = runner();
-        c.arg("--fmu")
-            .arg(&fmu)
-            .arg("--log")
-            .arg(&log)
-            .args(["--duration", "0.01"]);
+        c.arg("--fmu").arg(&fmu).arg("--log").arg(&log);
+        if args != ["--fast"] {
+            c.args(["--duration", "0.01"]);
+        }
         c.args(&args);
         let (code, out, err) = text(&output(c));
         assert_eq!(code, 2, "{args:?}: {out}\n{err}");
