@@ -9,7 +9,7 @@
 //! - [`rt`]: clocks, absolute-deadline sleeping, memory locking, scheduling, signals;
 //! - [`runloop`]: the loop, the safety stops and the summary;
 //! - [`logging`]: the CSV log (written by a non-real-time thread) and the live status line;
-//! - [`reference`]: reference signals;
+//! - [`reference`](mod@reference): reference signals;
 //! - [`plot`]: `flexjoint-run plot`.
 
 #![warn(missing_docs)]
