@@ -154,7 +154,9 @@ def write(res, out: Path):
         "{-5,-6,-7,-8}, `k = 10`, square-wave reference +/-0.5 rad with a 10 s period, the corner plant "
         "(`K_t` -10 %, `K_s` +10 %, `J_m` +10 %, `J_l` +10 %, `D_m` -10 %, `D_l` +10 %, `MgL = J_l`), ideal encoder "
         "unless stated. RMS error is of `x_1 - x_m1 = y - y_m` (exact link angle). The true perturbation is "
-        "`e = (dz4 + a.z)/b - u_applied` with `a`, `b` from the controller FMU's start values.\n")
+        "`e = (dz4 + a.z)/b - u_applied` with `a`, `b` from the controller FMU's start values and `u_applied` the "
+        "clamped command: the Case II input disturbance `d` is part of `e` (it is what `e_hat` estimates; subtracting `d` "
+        "as well would leave `e - e_hat` equal to `-d`).\n")
     add("## Which figure uses which parameter set\n")
     add("| figure | 2DSFJ (`quanser-2dsfj`, 50 rad/s; Case I with the 0.94 A limit, Case II without) | Table 1 (`paper-table1`, 1000 rad/s, no current limit) |")
     add("|---|---|---|")
@@ -234,6 +236,10 @@ def write(res, out: Path):
         f"`MgL = J_l`; seed {res['seed']}), Case I, 0.94 A limit, 50 rad/s, ideal encoder, {mcs['t_end']:g} s per run; "
         f"stable = |y - y_m| < 0.25 rad throughout. {3 * res['n_mc']} co-simulations, one Dask task each, on "
         f"{res['workers']}: wall time **{W['mc']:.0f} s** ({W['mc'] / (3 * res['n_mc']):.2f} s per co-simulation).\n")
+    if res["n_mc"] < 1000:
+        add(f"The command's default is 1000 plants (`--mc N`); this run used {res['n_mc']} to fit the session's time "
+            f"budget. At the measured rate a 1000-plant run would take about {W['mc'] / res['n_mc'] * 1000 / 60:.0f} min "
+            "on this machine (an extrapolation, not a measurement).\n")
     add(fmt_mc_table(res["mc_table"]))
     ck = res["mc_check"]
     add(f"\nDeterminism: the first {ck['n']} plants of the same seed, run on a 1-worker LocalCluster "
