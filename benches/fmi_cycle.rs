@@ -4,45 +4,18 @@
 //! Target: median <= 250 ns. (That the cycle allocates nothing is proved by
 //! tests/fmu_alloc.rs; results in docs/benchmarks.md.)
 
-use std::ffi::{CString, c_char, c_int, c_uint, c_void};
+use std::ffi::CString;
 use std::hint::black_box;
 use std::ptr::{null, null_mut};
 
 use criterion::measurement::Measurement;
 use criterion::{Criterion, criterion_group, criterion_main};
-use fmi_layer::abi::{CallbackFunctions, Component, FMI2_CO_SIMULATION};
+use fmi_layer::abi::{CallbackFunctions, FMI2_CO_SIMULATION};
 use udesmc::config::Config;
 
-unsafe extern "C" {
-    fn fmi2Instantiate(
-        name: *const c_char,
-        kind: c_int,
-        guid: *const c_char,
-        resources: *const c_char,
-        callbacks: *const CallbackFunctions,
-        visible: c_int,
-        logging_on: c_int,
-    ) -> Component;
-    fn fmi2FreeInstance(c: Component);
-    fn fmi2SetupExperiment(
-        c: Component,
-        tol_defined: c_int,
-        tol: f64,
-        start: f64,
-        stop_defined: c_int,
-        stop: f64,
-    ) -> c_int;
-    fn fmi2EnterInitializationMode(c: Component) -> c_int;
-    fn fmi2ExitInitializationMode(c: Component) -> c_int;
-    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
-    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
-    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
-}
-
-unsafe extern "C" fn alloc(_n: usize, _size: usize) -> *mut c_void {
-    null_mut()
-}
-unsafe extern "C" fn free(_p: *mut c_void) {}
+#[path = "../tests/common/fmi_c.rs"]
+mod fmi_c;
+use fmi_c::*;
 
 fn vr(d: &fmi_layer::ModelDescription, name: &str) -> u32 {
     d.variables
@@ -59,8 +32,8 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     let d = udesmc::fmu::description(&Config::default_quanser()).expect("default designs");
     let cb = CallbackFunctions {
         logger: None,
-        allocate_memory: Some(alloc),
-        free_memory: Some(free),
+        allocate_memory: Some(test_alloc),
+        free_memory: Some(test_free),
         step_finished: None,
         component_environment: null_mut(),
     };

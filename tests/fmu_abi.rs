@@ -11,7 +11,7 @@
 //! truncated / corrupted blobs), `fmi2Reset`, interleaved instances, and the sample
 //! timing documented at the top of `src/fmu/mod.rs`.
 
-use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
 use std::path::{Path, PathBuf};
 use std::ptr::{null, null_mut};
 use std::sync::{Mutex, OnceLock};
@@ -20,46 +20,9 @@ use fmi_layer::abi::{CallbackFunctions, CallbackLogger, Component, FMI2_CO_SIMUL
 use fmi_layer::{Causality, ModelDescription};
 use udesmc::config::Config;
 
-unsafe extern "C" {
-    fn fmi2Instantiate(
-        name: *const c_char,
-        kind: c_int,
-        guid: *const c_char,
-        resources: *const c_char,
-        callbacks: *const CallbackFunctions,
-        visible: c_int,
-        logging_on: c_int,
-    ) -> Component;
-    fn fmi2FreeInstance(c: Component);
-    fn fmi2SetupExperiment(
-        c: Component,
-        tol_defined: c_int,
-        tol: f64,
-        start: f64,
-        stop_defined: c_int,
-        stop: f64,
-    ) -> c_int;
-    fn fmi2EnterInitializationMode(c: Component) -> c_int;
-    fn fmi2ExitInitializationMode(c: Component) -> c_int;
-    fn fmi2Terminate(c: Component) -> c_int;
-    fn fmi2Reset(c: Component) -> c_int;
-    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
-    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
-    fn fmi2SetInteger(c: Component, vr: *const c_uint, n: usize, v: *const c_int) -> c_int;
-    fn fmi2GetInteger(c: Component, vr: *const c_uint, n: usize, v: *mut c_int) -> c_int;
-    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
-    fn fmi2GetFMUstate(c: Component, s: *mut FmuState) -> c_int;
-    fn fmi2SetFMUstate(c: Component, s: FmuState) -> c_int;
-    fn fmi2FreeFMUstate(c: Component, s: *mut FmuState) -> c_int;
-    fn fmi2SerializedFMUstateSize(c: Component, s: FmuState, size: *mut usize) -> c_int;
-    fn fmi2SerializeFMUstate(c: Component, s: FmuState, bytes: *mut c_char, size: usize) -> c_int;
-    fn fmi2DeSerializeFMUstate(
-        c: Component,
-        bytes: *const c_char,
-        size: usize,
-        s: *mut FmuState,
-    ) -> c_int;
-}
+#[path = "common/fmi_c.rs"]
+mod fmi_c;
+use fmi_c::*;
 
 const OK: c_int = 0;
 const WARNING: c_int = 1;
@@ -107,11 +70,6 @@ extern "C" fn test_logger(
         .unwrap()
         .push(Record { status, message });
 }
-
-unsafe extern "C" fn test_alloc(_n: usize, _size: usize) -> *mut c_void {
-    null_mut()
-}
-unsafe extern "C" fn test_free(_p: *mut c_void) {}
 
 fn callbacks(sink: &Sink) -> CallbackFunctions {
     // SAFETY: see `test_logger`.

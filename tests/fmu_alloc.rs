@@ -5,38 +5,16 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
-use std::ptr::{null, null_mut};
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::ptr::null;
 use std::sync::Mutex;
 
-use fmi_layer::abi::{CallbackFunctions, CallbackLogger, Component, FMI2_CO_SIMULATION};
+use fmi_layer::abi::{CallbackFunctions, CallbackLogger, FMI2_CO_SIMULATION};
 use udesmc::config::Config;
 
-unsafe extern "C" {
-    fn fmi2Instantiate(
-        name: *const c_char,
-        kind: c_int,
-        guid: *const c_char,
-        resources: *const c_char,
-        callbacks: *const CallbackFunctions,
-        visible: c_int,
-        logging_on: c_int,
-    ) -> Component;
-    fn fmi2FreeInstance(c: Component);
-    fn fmi2SetupExperiment(
-        c: Component,
-        tol_defined: c_int,
-        tol: f64,
-        start: f64,
-        stop_defined: c_int,
-        stop: f64,
-    ) -> c_int;
-    fn fmi2EnterInitializationMode(c: Component) -> c_int;
-    fn fmi2ExitInitializationMode(c: Component) -> c_int;
-    fn fmi2SetReal(c: Component, vr: *const c_uint, n: usize, v: *const f64) -> c_int;
-    fn fmi2GetReal(c: Component, vr: *const c_uint, n: usize, v: *mut f64) -> c_int;
-    fn fmi2DoStep(c: Component, t: f64, h: f64, no_prior: c_int) -> c_int;
-}
+#[path = "common/fmi_c.rs"]
+mod fmi_c;
+use fmi_c::*;
 
 /// Counts allocations of the current thread only (tests run in parallel).
 struct Counting;
@@ -94,11 +72,6 @@ extern "C" fn test_logger(
     let sink = unsafe { &*(env as *const Sink) };
     sink.messages.lock().unwrap().push((status, m));
 }
-
-unsafe extern "C" fn test_alloc(_n: usize, _size: usize) -> *mut c_void {
-    null_mut()
-}
-unsafe extern "C" fn test_free(_p: *mut c_void) {}
 
 fn vr(d: &fmi_layer::ModelDescription, name: &str) -> u32 {
     d.variables
