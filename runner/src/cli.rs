@@ -240,14 +240,10 @@ pub struct RunArgs {
         help_heading = "HIL backend"
     )]
     pub analog_channel: u32,
-    /// HIL: amplifier scale, command volts per ampere.
-    #[arg(
-        long,
-        value_name = "V/A",
-        default_value_t = 1.0,
-        help_heading = "HIL backend"
-    )]
-    pub volts_per_amp: f64,
+    /// HIL: amplifier scale, command volts per ampere. Required with `--backend hil`:
+    /// it depends on the amplifier, and no default is safe.
+    #[arg(long, value_name = "V/A", help_heading = "HIL backend")]
+    pub volts_per_amp: Option<f64>,
     /// HIL: analog output range minimum (V).
     #[arg(long, value_name = "V", default_value_t = -10.0, allow_negative_numbers = true, help_heading = "HIL backend")]
     pub output_min: f64,
@@ -408,7 +404,11 @@ fn build_io(a: &RunArgs) -> Result<Box<dyn JointIo>, Failure> {
                     .motor_encoder_channel
                     .map(|ch| (ch, a.motor_encoder_counts.unwrap_or(a.encoder_counts))),
                 analog_channel: a.analog_channel,
-                volts_per_amp: a.volts_per_amp,
+                volts_per_amp: a.volts_per_amp.ok_or_else(|| {
+                    config(
+                        "--volts-per-amp is required with --backend hil (the amplifier's command volts per ampere; no default is safe)",
+                    )
+                })?,
                 output_range: (a.output_min, a.output_max),
                 watchdog_timeout: a.watchdog_timeout,
             };

@@ -309,12 +309,39 @@ fn tracking_at_1khz_with_quantization_within_the_core_bound() {
 }
 
 #[test]
+fn hil_without_an_amplifier_scale_is_a_configuration_error() {
+    let dir = tmp("novpa");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args(["--backend", "hil", "--hil-lib"])
+        .arg(mock_hil())
+        .arg("--log")
+        .arg(dir.join("log.csv"))
+        .args(["--duration", "0.1", "--quiet", "--no-rt"])
+        .env("MOCK_HIL_RECORD", dir.join("record.txt"));
+    let (code, _, err) = text(&output(c));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--volts-per-amp is required with --backend hil"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("record.txt").exists()
+            || std::fs::read_to_string(dir.join("record.txt"))
+                .unwrap()
+                .is_empty(),
+        "the card must not be touched"
+    );
+}
+
+#[test]
 fn missing_hil_library_is_a_configuration_error() {
     let dir = tmp("nolib");
     let mut c = runner();
     c.arg("--fmu")
         .arg(controller_fmu())
-        .args(["--backend", "hil", "--hil-lib"])
+        .args(["--backend", "hil", "--volts-per-amp", "1.0", "--hil-lib"])
         .arg(dir.join("libnothere.so"))
         .arg("--log")
         .arg(dir.join("log.csv"))

@@ -124,7 +124,7 @@ pub fn hil_run(dir: &Path, extra: &[&str]) -> Command {
     let mut c = runner();
     c.arg("--fmu")
         .arg(controller_fmu())
-        .args(["--backend", "hil", "--hil-lib"])
+        .args(["--backend", "hil", "--volts-per-amp", "1.0", "--hil-lib"])
         .arg(mock_hil())
         .arg("--log")
         .arg(dir.join("log.csv"))
