@@ -1,5 +1,5 @@
-//! udesmc: the observer-based sliding-mode controller of Patel et al. (a sliding-mode
-//! controller whose perturbation is estimated by the uncertainty-and-disturbance
+//! udesmc: the observer-based sliding-mode controller of "A new state and perturbation
+//! observer based sliding mode controller for uncertain systems" (a sliding-mode
 //! estimation technique, implemented with a state and perturbation observer that
 //! needs only the measured output), as a sampled-data controller.
 //!
@@ -7,6 +7,8 @@
 //! - [`runtime`]: the allocation-free, deterministic controller step;
 //! - [`config`]: the TOML configuration;
 //! - [`fmu`]: the FMI 2.0 co-simulation model core (the C ABI comes from `fmi-layer`).
+
+#![warn(missing_docs)]
 
 pub mod config;
 pub mod design;
