@@ -1,5 +1,6 @@
 //! udesmc: the observer-based sliding-mode controller of "A new state and perturbation
 //! observer based sliding mode controller for uncertain systems" (a sliding-mode
+//! controller whose perturbation is estimated by the uncertainty-and-disturbance
 //! estimation technique, implemented with a state and perturbation observer that
 //! needs only the measured output), as a sampled-data controller.
 //!
