@@ -197,6 +197,7 @@ def run_fmpy(
     step = h_ns / 1e9
     fmus: dict[str, FMU2Slave] = {}
     dirs = []
+    initialized = False
     try:
         for s, path in system.paths.items():
             d = extract(path)
@@ -219,6 +220,7 @@ def run_fmpy(
         _fmpy_exchange(fmus, system, 0.0)
         for fmu in fmus.values():
             fmu.exitInitializationMode()
+        initialized = True
 
         out = np.empty((n, len(system.log)))
         for k in range(n):
@@ -234,7 +236,8 @@ def run_fmpy(
     finally:
         for fmu in fmus.values():
             try:
-                fmu.terminate()
+                if initialized:  # fmi2Terminate is only allowed after initialization
+                    fmu.terminate()
             finally:
                 fmu.freeInstance()
         for d in dirs:
