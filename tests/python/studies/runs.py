@@ -113,7 +113,7 @@ def simulate(spec: dict) -> dict:
         )
     except FMICallException as exc:
         chain, c = [], exc
-        while c is not None:  # run_fmpy's cleanup (fmi2Terminate) may raise over the cause
+        while c is not None:  # walk the chain: the cause may be wrapped by a later exception
             chain.append(str(c))
             c = c.__context__
         if any("exitinitializationmode" in m.lower() for m in chain):
