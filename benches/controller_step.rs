@@ -4,13 +4,12 @@
 
 use std::hint::black_box;
 
+use criterion::Criterion;
 use criterion::measurement::Measurement;
-use criterion::{Criterion, criterion_group, criterion_main};
 use udesmc::config::Config;
 use udesmc::runtime::Controller;
 
 mod common;
-use common::ThreadCpuTime;
 
 fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     let spec = Config::default_quanser().spec().expect("default spec");
@@ -41,18 +40,4 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     assert!(ctrl.x_hat().iter().all(|x| x.is_finite()));
 }
 
-fn wall(c: &mut Criterion) {
-    bench(c, "wall");
-}
-
-fn cpu(c: &mut Criterion<ThreadCpuTime>) {
-    bench(c, "thread-cpu");
-}
-
-criterion_group!(wall_clock, wall);
-criterion_group! {
-    name = thread_cpu;
-    config = Criterion::default().with_measurement(ThreadCpuTime);
-    targets = cpu
-}
-criterion_main!(wall_clock, thread_cpu);
+wall_and_thread_cpu_main!(bench);

@@ -8,8 +8,8 @@ use std::ffi::CString;
 use std::hint::black_box;
 use std::ptr::{null, null_mut};
 
+use criterion::Criterion;
 use criterion::measurement::Measurement;
-use criterion::{Criterion, criterion_group, criterion_main};
 use fmi_layer::abi::{CallbackFunctions, FMI2_CO_SIMULATION};
 use udesmc::config::Config;
 
@@ -26,7 +26,6 @@ fn vr(d: &fmi_layer::ModelDescription, name: &str) -> u32 {
 }
 
 mod common;
-use common::ThreadCpuTime;
 
 fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     let d = udesmc::fmu::description(&Config::default_quanser()).expect("default designs");
@@ -91,18 +90,4 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, clock: &str) {
     }
 }
 
-fn wall(c: &mut Criterion) {
-    bench(c, "wall");
-}
-
-fn cpu(c: &mut Criterion<ThreadCpuTime>) {
-    bench(c, "thread-cpu");
-}
-
-criterion_group!(wall_clock, wall);
-criterion_group! {
-    name = thread_cpu;
-    config = Criterion::default().with_measurement(ThreadCpuTime);
-    targets = cpu
-}
-criterion_main!(wall_clock, thread_cpu);
+wall_and_thread_cpu_main!(bench);

@@ -63,3 +63,24 @@ impl Measurement for ThreadCpuTime {
         WALL.formatter()
     }
 }
+
+/// `criterion_main!` for a `bench(c, clock_name)` function generic over the measurement:
+/// one group on the wall clock, one on [`ThreadCpuTime`].
+#[macro_export]
+macro_rules! wall_and_thread_cpu_main {
+    ($bench:ident) => {
+        fn wall(c: &mut criterion::Criterion) {
+            $bench(c, "wall");
+        }
+        fn cpu(c: &mut criterion::Criterion<$crate::common::ThreadCpuTime>) {
+            $bench(c, "thread-cpu");
+        }
+        criterion::criterion_group!(wall_clock, wall);
+        criterion::criterion_group! {
+            name = thread_cpu;
+            config = criterion::Criterion::default().with_measurement($crate::common::ThreadCpuTime);
+            targets = cpu
+        }
+        criterion::criterion_main!(wall_clock, thread_cpu);
+    };
+}
