@@ -12,7 +12,7 @@ from . import runs
 DPI = 90
 OBS = {0: "Luenberger (r = 0)", 1: "UDE r = 1", 2: "UDE r = 2"}
 SETS = {"2dsfj": "quanser-2dsfj (2DSFJ, 50 rad/s)", "table1": "paper-table1 (Table 1, 1000 rad/s)"}
-STY = {0: dict(color="0.4", ls=":"), 1: dict(color="tab:red", ls="--"), 2: dict(color="tab:green", ls="-")}
+STY = {0: dict(color="0.55", ls="-", lw=0.6), 1: dict(color="tab:red", ls="--"), 2: dict(color="tab:green", ls="-")}
 
 
 def g(x):
