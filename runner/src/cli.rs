@@ -11,7 +11,7 @@ use flexjoint::physics::{JointParams, JointState};
 use crate::fmu::ControllerFmu;
 use crate::io::JointIo;
 use crate::io::emulated::{Disturbance, Emulated, EmulatedConfig};
-use crate::io::hil::{Hil, HilConfig};
+use crate::io::hil::{Hil, HilConfig, LinkEncoder};
 use crate::reference::Reference;
 use crate::runloop::{self, LoopConfig, Stop};
 use crate::{logging, rt};
@@ -75,6 +75,15 @@ pub enum Backend {
     Emulated,
     /// Quanser HIL hardware through libhil.so.
     Hil,
+}
+
+/// What the HIL link encoder measures (`--link-encoder`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LinkEncoderArg {
+    /// The link angle itself.
+    Absolute,
+    /// The link relative to the motor (across the spring); y = motor angle + reading.
+    Deflection,
 }
 
 /// Which emulated plant.
@@ -226,12 +235,21 @@ pub struct RunArgs {
     /// HIL: negate the link encoder.
     #[arg(long, help_heading = "HIL backend")]
     pub encoder_invert: bool,
+    /// HIL: what the link encoder measures: `absolute` (the link angle q_l) or
+    /// `deflection` (q_l - q_m across the spring, as on Quanser's flexible-joint
+    /// modules; y is then the motor angle plus the reading, and --motor-encoder-channel
+    /// is required).
+    #[arg(long, value_enum, value_name = "KIND", default_value_t = LinkEncoderArg::Absolute, help_heading = "HIL backend")]
+    pub link_encoder: LinkEncoderArg,
     /// HIL: motor encoder channel (enables the motor-angle limit).
     #[arg(long, value_name = "CH", help_heading = "HIL backend")]
     pub motor_encoder_channel: Option<u32>,
     /// HIL: motor encoder counts per revolution at the joint side [default: --encoder-counts].
     #[arg(long, value_name = "N", help_heading = "HIL backend")]
     pub motor_encoder_counts: Option<u32>,
+    /// HIL: negate the motor encoder.
+    #[arg(long, requires = "motor_encoder_channel", help_heading = "HIL backend")]
+    pub motor_encoder_invert: bool,
     /// HIL: analog output channel driving the amplifier.
     #[arg(
         long,
@@ -400,9 +418,14 @@ fn build_io(a: &RunArgs) -> Result<Box<dyn JointIo>, Failure> {
                 encoder_channel: a.encoder_channel,
                 encoder_counts: a.encoder_counts,
                 encoder_invert: a.encoder_invert,
+                link_encoder: match a.link_encoder {
+                    LinkEncoderArg::Absolute => LinkEncoder::Absolute,
+                    LinkEncoderArg::Deflection => LinkEncoder::Deflection,
+                },
                 motor_encoder: a
                     .motor_encoder_channel
                     .map(|ch| (ch, a.motor_encoder_counts.unwrap_or(a.encoder_counts))),
+                motor_encoder_invert: a.motor_encoder_invert,
                 analog_channel: a.analog_channel,
                 volts_per_amp: a.volts_per_amp.ok_or_else(|| {
                     config(

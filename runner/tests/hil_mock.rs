@@ -107,6 +107,15 @@ fn assert_periods(calls: &[Call], what: &str, complete: bool) -> usize {
     n
 }
 
+/// A run refused before the card is opened leaves no call in the mock's record.
+fn assert_card_untouched(dir: &std::path::Path) {
+    let record = dir.join("record.txt");
+    assert!(
+        !record.exists() || std::fs::read_to_string(&record).unwrap().is_empty(),
+        "the card must not be touched"
+    );
+}
+
 #[test]
 fn completed_run_sequence_and_watchdog_every_period() {
     let dir = tmp("seq");
@@ -309,6 +318,70 @@ fn tracking_at_1khz_with_quantization_within_the_core_bound() {
 }
 
 #[test]
+fn deflection_link_encoder_adds_the_motor_angle() {
+    let dir = tmp("deflection");
+    let mut c = hil_run(
+        &dir,
+        &[
+            "--duration",
+            "2",
+            "--max-overruns",
+            "100000",
+            "--link-encoder",
+            "deflection",
+            "--motor-encoder-channel",
+            "1",
+        ],
+    );
+    c.env("MOCK_HIL_LINK_MODE", "deflection");
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let (names, rows) = csv(&dir.join("log.csv"));
+    assert_eq!(rows.len(), 2000);
+    let col = |n: &str| names.iter().position(|x| x == n).unwrap();
+    let (iy, iym, iqm) = (col("y"), col("y_m"), col("q_m"));
+    let step = std::f64::consts::TAU / 4096.0;
+    let whole = |x: f64| ((x / step) - (x / step).round()).abs() < 1e-6;
+    let mut sum = 0.0;
+    let mut deflected = 0;
+    for r in &rows {
+        // y = motor reading + deflection reading, both whole numbers of counts
+        assert!(whole(r[iqm]) && whole(r[iy] - r[iqm]), "{r:?}");
+        if (r[iy] - r[iqm]).abs() > 0.5 * step {
+            deflected += 1;
+        }
+        sum += (r[iy] - r[iym]).powi(2);
+    }
+    // the spring does deflect, so the sum is not just the motor angle
+    assert!(
+        deflected > 100,
+        "only {deflected} samples with a deflection"
+    );
+    let rms = (sum / rows.len() as f64).sqrt();
+    eprintln!("HIL mock, deflection encoder + motor encoder: RMS(y - y_m) = {rms:.3e} rad");
+    assert!(rms <= 1.5e-3, "RMS {rms:.3e} rad > 1.5e-3\n{out}");
+    let calls = record(&dir);
+    assert_start_and_stop(&calls, "deflection");
+    let read = calls.iter().find(|c| c.name == "hil_read_encoder").unwrap();
+    assert_eq!(arg(read, "ch"), Some("0,1"), "{read:?}");
+}
+
+#[test]
+fn deflection_link_encoder_without_a_motor_encoder_is_a_configuration_error() {
+    let dir = tmp("deflection-nomotor");
+    let (code, _, err) = text(&output(hil_run(
+        &dir,
+        &["--duration", "0.1", "--link-encoder", "deflection"],
+    )));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--link-encoder deflection needs --motor-encoder-channel"),
+        "{err}"
+    );
+    assert_card_untouched(&dir);
+}
+
+#[test]
 fn hil_without_an_amplifier_scale_is_a_configuration_error() {
     let dir = tmp("novpa");
     let mut c = runner();
@@ -326,13 +399,7 @@ fn hil_without_an_amplifier_scale_is_a_configuration_error() {
         err.contains("--volts-per-amp is required with --backend hil"),
         "{err}"
     );
-    assert!(
-        !dir.join("record.txt").exists()
-            || std::fs::read_to_string(dir.join("record.txt"))
-                .unwrap()
-                .is_empty(),
-        "the card must not be touched"
-    );
+    assert_card_untouched(&dir);
 }
 
 #[test]

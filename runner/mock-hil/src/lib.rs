@@ -22,6 +22,7 @@
 //! | `MOCK_HIL_LINK_CHANNEL` / `MOCK_HIL_MOTOR_CHANNEL` | encoder channels | 0 / 1 |
 //! | `MOCK_HIL_ANALOG_CHANNEL` | the amplifier's analog output | 0 |
 //! | `MOCK_HIL_AMPS_PER_VOLT` | amplifier gain (A/V) | 1 |
+//! | `MOCK_HIL_LINK_MODE` | `absolute` (the link channel reads `q_l`) or `deflection` (it reads `q_l - q_m`) | `absolute` |
 //! | `MOCK_HIL_LINK_BIAS` | `N:RAD`: from the N-th `hil_read_encoder` on, the link reads RAD more (someone pushes the link) | none |
 //!
 //! The amplifier has the 2DSFJ's 0.94 A current limit. The watchdog expires when
@@ -85,6 +86,7 @@ struct Mock {
     expired: bool,
     link_bias: Option<(u64, f64)>,
     bias_now: f64,
+    link_deflection: bool,
 }
 
 fn env_num<T: std::str::FromStr>(name: &str, default: T) -> T {
@@ -148,6 +150,8 @@ impl Mock {
                 Some((n.trim().parse().ok()?, r.trim().parse().ok()?))
             }),
             bias_now: 0.0,
+            link_deflection: std::env::var("MOCK_HIL_LINK_MODE")
+                .is_ok_and(|m| m.trim() == "deflection"),
         }
     }
 
@@ -195,7 +199,12 @@ impl Mock {
 
     fn count(&self, ch: u32) -> i64 {
         let (q, c) = if ch == self.link_ch {
-            (self.state.q_l + self.bias_now, self.link_counts)
+            let base = if self.link_deflection {
+                self.state.q_m
+            } else {
+                0.0
+            };
+            (self.state.q_l - base + self.bias_now, self.link_counts)
         } else if ch == self.motor_ch {
             (self.state.q_m, self.motor_counts)
         } else {

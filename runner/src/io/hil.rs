@@ -122,6 +122,17 @@ impl Api {
     }
 }
 
+/// What the link encoder measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkEncoder {
+    /// The link angle `q_l` itself (an encoder between the base and the link).
+    #[default]
+    Absolute,
+    /// The link relative to the motor, `q_l - q_m` (an encoder across the spring, as on
+    /// Quanser's flexible-joint modules): the link angle is the motor angle plus it.
+    Deflection,
+}
+
 /// Options of the HIL backend.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HilConfig {
@@ -137,10 +148,14 @@ pub struct HilConfig {
     pub encoder_channel: u32,
     /// Link encoder counts per revolution in 4X quadrature.
     pub encoder_counts: u32,
-    /// Negate the link angle (encoder mounted the other way).
+    /// Negate the link encoder reading (encoder mounted the other way).
     pub encoder_invert: bool,
+    /// What the link encoder measures; [`LinkEncoder::Deflection`] needs the motor encoder.
+    pub link_encoder: LinkEncoder,
     /// Motor encoder `(channel, counts per revolution at the joint side)`, if wired.
     pub motor_encoder: Option<(u32, u32)>,
+    /// Negate the motor encoder reading.
+    pub motor_encoder_invert: bool,
     /// Analog output channel driving the amplifier.
     pub analog_channel: u32,
     /// Amplifier scale: command volts per ampere.
@@ -164,6 +179,11 @@ impl HilConfig {
             if ch == self.encoder_channel {
                 return Err("the motor and link encoders must be different channels".into());
             }
+        } else if self.link_encoder == LinkEncoder::Deflection {
+            return Err(
+                "--link-encoder deflection needs --motor-encoder-channel: the link angle is the motor angle plus the deflection"
+                    .into(),
+            );
         }
         if !(self.volts_per_amp.is_finite() && self.volts_per_amp != 0.0) {
             return Err(format!(
@@ -369,12 +389,17 @@ impl JointIo for Hil {
         };
         self.check("hil_read_encoder", r)?;
         let tau = std::f64::consts::TAU;
-        let sign = if self.cfg.encoder_invert { -1.0 } else { 1.0 };
-        let y = sign * f64::from(self.counts[0]) * tau / f64::from(self.cfg.encoder_counts);
-        let q_m = self
-            .cfg
-            .motor_encoder
-            .map(|(_, c)| f64::from(self.counts[1]) * tau / f64::from(c));
+        let sign = |invert: bool| if invert { -1.0 } else { 1.0 };
+        let link = sign(self.cfg.encoder_invert) * f64::from(self.counts[0]) * tau
+            / f64::from(self.cfg.encoder_counts);
+        let q_m = self.cfg.motor_encoder.map(|(_, c)| {
+            sign(self.cfg.motor_encoder_invert) * f64::from(self.counts[1]) * tau / f64::from(c)
+        });
+        let y = match (self.cfg.link_encoder, q_m) {
+            (LinkEncoder::Deflection, Some(q_m)) => q_m + link,
+            // validate() refuses Deflection without a motor encoder
+            _ => link,
+        };
         Ok(Reading {
             y,
             q_m,

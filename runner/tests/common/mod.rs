@@ -134,7 +134,8 @@ pub fn hil_run(dir: &Path, extra: &[&str]) -> Command {
         .env_remove("MOCK_HIL_FAIL")
         .env_remove("MOCK_HIL_DELAY")
         .env_remove("MOCK_HIL_CLOCK")
-        .env_remove("MOCK_HIL_LINK_BIAS");
+        .env_remove("MOCK_HIL_LINK_BIAS")
+        .env_remove("MOCK_HIL_LINK_MODE");
     c
 }
 
