@@ -59,7 +59,8 @@ def test_every_quick_monte_carlo_plant_stays_stable(quick):
 
 def test_one_and_two_workers_agree(quick):
     ck = quick[1]["mc_check"]
-    assert ck["agree"] and ck["identical"], ck["tables"]
+    assert ck["agree"] and ck["identical"] and ck["runs_identical"], ck["tables"]
+    assert ck["n"] == quick[1]["n_mc"]
 
 
 def test_refused_designs_are_an_outcome(quick):

@@ -1,6 +1,7 @@
 """Regenerate docs/results.md and docs/figures/*.png from runs of the built FMUs.
 
-    ./tests/studies [--quick] [--scheduler ADDR] [--out docs] [--mc N] [--json FILE]
+    ./tests/studies [--quick] [--scheduler ADDR] [--workers N] [--mc N] [--check-plants N]
+                    [--seed S] [--out docs] [--json FILE]
 
 Every number in the generated text is read from the runs. The co-simulations (one
 fmpy ``run_fmpy`` per Dask task) run on a ``dask.distributed`` LocalCluster (2 workers
@@ -31,6 +32,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(REPO / "docs"), help="output directory (results.md, figures/)")
     ap.add_argument("--mc", type=int, help="Monte Carlo plants (default 1000; quick: 4)")
     ap.add_argument("--seed", type=int, default=5, help="Monte Carlo seed")
+    ap.add_argument("--check-plants", type=int, metavar="N",
+                    help="Monte Carlo plants the 1-worker / 2-worker determinism check reruns "
+                         "(default: all of them; a main run on 1 or 2 local workers is itself one side)")
     ap.add_argument("--json", help="also write the summary numbers to this JSON file")
     ap.add_argument("--controller", default=str(REPO / "target" / "fmu" / "UdeSmcController.fmu"))
     ap.add_argument("--plant", default=str(REPO / "target" / "fmu" / "FlexibleJoint.fmu"))
@@ -63,7 +67,9 @@ def main(argv=None) -> int:
         res = report.run_studies(client, quick=args.quick, controller=args.controller,
                                  plant=args.plant, table1=str(table1),
                                  n_mc=args.mc if args.mc else (4 if args.quick else 1000),
-                                 seed=args.seed, workers_desc=describe(client, args.scheduler))
+                                 seed=args.seed, workers_desc=describe(client, args.scheduler),
+                                 local_workers=None if args.scheduler else args.workers,
+                                 check_plants=args.check_plants)
     finally:
         client.close()
         if cluster is not None:

@@ -171,7 +171,11 @@ def certificate(res, model, rep, T):
 
 
 # ---------------------------------------------------------------------------------
-def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers_desc):
+def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers_desc,
+                local_workers=None, check_plants=None):
+    """Every study on ``client``. ``local_workers``: the worker count of the main run's
+    LocalCluster (None for an external scheduler); ``check_plants``: how many Monte Carlo
+    plants the 1-worker / 2-worker determinism check reruns (None: all of them)."""
     from dask.distributed import Client, LocalCluster
 
     res = {"ctrl_paths": {"2dsfj": controller, "table1": table1}, "quick": quick, "workers": workers_desc, "seed": seed, "n_mc": n_mc, "wall": {}}
@@ -209,21 +213,37 @@ def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers
     res["wall"]["mc"] = time.time() - t
     res["mc"] = mc
     res["mc_table"] = mc_table(mc)
-    n_check = n_mc if quick else min(n_mc, 12)
+    # Determinism: the same seed on a 1-worker and on a 2-worker LocalCluster. A main
+    # run on a LocalCluster of 1 or 2 workers is itself one of the two.
+    n_check = n_mc if check_plants is None else max(1, min(check_plants, n_mc))
     check = factors[:n_check]
-    tables = {}
+    main_runs = mc[: 3 * n_check]
+    tables, per_run, reused = {"main": mc_table(main_runs)}, {}, None
     for nw in (1, 2):
+        if local_workers == nw:
+            tables[nw], per_run[nw], reused = tables["main"], main_runs, nw
+            res["wall"][f"mc_check_{nw}"] = W_MAIN
+            continue
         with LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
                 Client(cl) as c:
             t = time.time()
-            tables[nw] = mc_table(gather(c, mc_specs(controller, plant, check, quick)))
+            per_run[nw] = gather(c, mc_specs(controller, plant, check, quick))
+            tables[nw] = mc_table(per_run[nw])
             res["wall"][f"mc_check_{nw}"] = time.time() - t
-    tables["main"] = mc_table(mc[: 3 * n_check])
-    res["mc_check"] = dict(n=n_check, tables=tables,
+
+    def outcomes(runs):
+        return [(x["spec"]["tag"], x["stable"], x["rms_err"], x["peak_u"]) for x in runs]
+
+    res["mc_check"] = dict(n=n_check, tables=tables, reused=reused,
                            agree=fmt_mc_table(tables[1]) == fmt_mc_table(tables[2]) == fmt_mc_table(tables["main"]),
-                           identical=tables[1] == tables[2] == tables["main"])
+                           identical=tables[1] == tables[2] == tables["main"],
+                           runs_identical=outcomes(per_run[1]) == outcomes(per_run[2]) == outcomes(main_runs))
     res["summary"] = summarize(res)
     return res
+
+
+# Marks a check wall time that is the main run's own (no separate rerun).
+W_MAIN = "main"
 
 
 def rms(x):

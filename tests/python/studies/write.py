@@ -115,12 +115,17 @@ def figures(res, out: Path, models):
     names["bw"] = _save(fig, out, "bandwidth.png")
 
     # Monte Carlo histograms.
+    # Outlined histograms on common bins, so that no observer hides another.
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    for r in (0, 1, 2):
-        rs = [x for x in res["mc"] if x["spec"]["tag"][2] == r]
-        v = np.array([x["rms_err"] for x in rs]); v = v[np.isfinite(v)]
-        ax[0].hist(np.log10(v), bins=30, alpha=0.6, label=OBS[r], color=STY[r]["color"])
-        ax[1].hist([x["peak_u"] for x in rs], bins=30, alpha=0.6, label=OBS[r], color=STY[r]["color"])
+    per_r = {r: [x for x in res["mc"] if x["spec"]["tag"][2] == r] for r in (0, 1, 2)}
+    lg = {r: np.log10([x["rms_err"] for x in rs if math.isfinite(x["rms_err"]) and x["rms_err"] > 0])
+          for r, rs in per_r.items()}
+    pk = {r: np.array([x["peak_u"] for x in rs if math.isfinite(x["peak_u"])]) for r, rs in per_r.items()}
+    for i, data in enumerate((lg, pk)):
+        allv = np.concatenate([v for v in data.values() if len(v)])
+        bins = np.linspace(allv.min(), allv.max(), 61) if np.ptp(allv) > 0 else 10
+        for r, v in data.items():
+            ax[i].hist(v, bins=bins, histtype="step", lw=1.4, label=OBS[r], color=STY[r]["color"])
     ax[0].set_xlabel("log10 RMS y - y_m (rad)"); ax[1].set_xlabel("peak current (A)")
     ax[0].legend(fontsize=7)
     fig.suptitle(f"Monte Carlo, {res['n_mc']} plants in the +/-10 % box")
@@ -242,10 +247,18 @@ def write(res, out: Path):
             "on this machine (an extrapolation, not a measurement).\n")
     add(fmt_mc_table(res["mc_table"]))
     ck = res["mc_check"]
-    add(f"\nDeterminism: the first {ck['n']} plants of the same seed, run on a 1-worker LocalCluster "
-        f"({W['mc_check_1']:.0f} s) and on a 2-worker LocalCluster ({W['mc_check_2']:.0f} s), give "
-        + ("**the same table** (bit-identical numbers) as each other and as the main run." if ck["identical"] else
-           ("the same printed table." if ck["agree"] else "**different tables** (see the JSON).")) + "\n")
+
+    def side(nw):
+        if ck["reused"] == nw:
+            return f"a {nw}-worker LocalCluster (the main run above)"
+        return f"a {nw}-worker LocalCluster ({W[f'mc_check_{nw}']:.0f} s)"
+
+    which = f"all {ck['n']} plants" if ck["n"] == res["n_mc"] else f"the first {ck['n']} plants"
+    verdict = ("**the same table** (bit-identical numbers" + (", and every one of the "
+               f"{3 * ck['n']} runs bit-identical)" if ck["runs_identical"] else "; some single runs differ)")
+               if ck["identical"] else
+               ("the same printed table." if ck["agree"] else "**different tables** (see the JSON)."))
+    add(f"\nDeterminism: {which} of the same seed, run on {side(1)} and on {side(2)}, give {verdict}.\n")
     add(f"![montecarlo]({names['mc']})\n")
     add("## The Section 6 certificate against the observed error\n")
     add("Default configuration (`configs/quanser-2dsfj.toml`: 35 rad/s, discrete design; r set to 1 or 2), corner "
@@ -266,8 +279,9 @@ def write(res, out: Path):
         if ok else "**An observed error exceeds the tight bound** (see the table): the measured mu "
         "(differences at 1 ms) understates the true sup of e^(r) within a sample.") + "\n")
     add("## Wall times\n")
+    w_check = sum(v for k, v in W.items() if k.startswith("mc_check_") and not isinstance(v, str))
     add(f"Paper figures and certificate runs {W['paper']:.0f} s, sweeps {W['sweeps']:.0f} s, Monte Carlo {W['mc']:.0f} s, "
-        f"total {res.get('wall_total', float('nan')):.0f} s (including cluster start-up and the Table 1 FMU build).\n")
+        f"determinism rerun {w_check:.0f} s, total {res.get('wall_total', float('nan')):.0f} s (including cluster start-up and the Table 1 FMU build).\n")
     (out / "results.md").write_text("\n".join(L))
 
 
