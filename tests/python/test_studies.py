@@ -66,3 +66,13 @@ def test_one_and_two_workers_agree(quick):
 def test_refused_designs_are_an_outcome(quick):
     statuses = {x["status"] for x in quick[1]["sweep"]}
     assert statuses <= {"ok", "refused"}, statuses
+
+
+def test_same_compares_bit_for_bit_with_nan_equal_to_nan():
+    from studies.report import same
+
+    nan = float("nan")
+    assert same({0: [1.0, nan]}, {0: [1.0, nan]}, {0: [1.0, nan]})
+    assert not same({0: [1.0, nan]}, {0: [1.0 + 1e-16 * 4, nan]})
+    assert not same([("mc", 0, 1), True, 0.5], [("mc", 0, 1), False, 0.5])
+

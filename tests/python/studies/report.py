@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import subprocess
@@ -170,6 +171,16 @@ def certificate(res, model, rep, T):
                 radius=rep["radius"], peak=rep["peak"])
 
 
+# Marks a check wall time that is the main run's own (no separate rerun).
+W_MAIN = "main"
+
+
+def same(*objs) -> bool:
+    """Bit-for-bit equality of result structures, NaN equal to NaN (a lost run's RMS)."""
+    canon = [json.dumps(o, sort_keys=True, default=repr) for o in objs]
+    return all(c == canon[0] for c in canon)
+
+
 # ---------------------------------------------------------------------------------
 def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers_desc,
                 local_workers=None, check_plants=None):
@@ -236,14 +247,10 @@ def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers
 
     res["mc_check"] = dict(n=n_check, tables=tables, reused=reused,
                            agree=fmt_mc_table(tables[1]) == fmt_mc_table(tables[2]) == fmt_mc_table(tables["main"]),
-                           identical=tables[1] == tables[2] == tables["main"],
-                           runs_identical=outcomes(per_run[1]) == outcomes(per_run[2]) == outcomes(main_runs))
+                           identical=same(tables[1], tables[2], tables["main"]),
+                           runs_identical=same(outcomes(per_run[1]), outcomes(per_run[2]), outcomes(main_runs)))
     res["summary"] = summarize(res)
     return res
-
-
-# Marks a check wall time that is the main run's own (no separate rerun).
-W_MAIN = "main"
 
 
 def rms(x):

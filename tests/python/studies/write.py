@@ -114,8 +114,7 @@ def figures(res, out: Path, models):
     ax[0].legend(fontsize=6)
     names["bw"] = _save(fig, out, "bandwidth.png")
 
-    # Monte Carlo histograms.
-    # Outlined histograms on common bins, so that no observer hides another.
+    # Monte Carlo histograms: outlined, on common bins, so that no observer hides another.
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
     per_r = {r: [x for x in res["mc"] if x["spec"]["tag"][2] == r] for r in (0, 1, 2)}
     lg = {r: np.log10([x["rms_err"] for x in rs if math.isfinite(x["rms_err"]) and x["rms_err"] > 0])
