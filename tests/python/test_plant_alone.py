@@ -21,14 +21,14 @@ def params(plant_fmu) -> dict[str, float]:
 
 
 def simulate(fmu, *, u=0.0, d=0.0, t_end=20.0, start_values=None, output=None):
-    """Constant inputs u and d, communication step 1 ms."""
+    """Constant inputs u and d, communication step 1 ms (fmpy's co-simulation loop
+    steps at the output interval)."""
     inputs = np.array([(0.0, u, d)], dtype=[("time", float), ("u", float), ("d", float)])
     return simulate_fmu(
         str(fmu),
         fmi_type="CoSimulation",
         stop_time=t_end,
-        step_size=1e-3,
-        output_interval=1e-2,
+        output_interval=1e-3,
         input=inputs,
         start_values=start_values or {},
         output=output or ["y", "q_l", "dq_l", "q_m", "dq_m"],
@@ -46,14 +46,14 @@ def test_constant_current_without_gravity_reaches_steady_velocity(plant_fmu, par
     w = steady_velocity(params, current)
     # The link turns in the direction of the torque K_t * u.
     assert math.copysign(1.0, r["q_l"][-1]) == math.copysign(1.0, params["K_t"] * current)
-    assert np.all(np.sign(r["dq_l"][10:]) == np.sign(w))
+    assert np.all(np.sign(r["dq_l"][100:]) == np.sign(w))
     # Steady state: both velocities w; the spring deflection carries the link damping.
     assert r["dq_l"][-1] == pytest.approx(w, rel=1e-7)
     assert r["dq_m"][-1] == pytest.approx(w, rel=1e-7)
     deflection = r["q_m"][-1] - r["q_l"][-1]
     assert deflection == pytest.approx(params["D_l"] * w / params["K_s"], rel=1e-6)
     # The angle grows linearly at the end.
-    slope = (r["q_l"][-1] - r["q_l"][-101]) / (r["time"][-1] - r["time"][-101])
+    slope = (r["q_l"][-1] - r["q_l"][-1001]) / (r["time"][-1] - r["time"][-1001])
     assert slope == pytest.approx(w, rel=1e-6)
 
 
