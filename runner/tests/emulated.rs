@@ -85,35 +85,25 @@ fn bad_usage_and_configuration_exit_2() {
 fn set_changes_the_design() {
     // filter_order = 1 designs and runs; an unstable design is refused with exit 2
     let dir = tmp("set");
-    let mut c = runner();
-    c.arg("--fmu")
-        .arg(controller_fmu())
-        .args([
-            "--fast",
-            "--duration",
-            "1",
-            "--quiet",
-            "--set",
-            "filter_order=1",
-            "--log",
-        ])
-        .arg(dir.join("log.csv"));
-    let (code, out, err) = text(&output(c));
+    let run_with = |set: &str| {
+        let mut c = runner();
+        c.arg("--fmu")
+            .arg(controller_fmu())
+            .args([
+                "--fast",
+                "--duration",
+                "1",
+                "--quiet",
+                "--set",
+                set,
+                "--log",
+            ])
+            .arg(dir.join("log.csv"));
+        text(&output(c))
+    };
+    let (code, out, err) = run_with("filter_order=1");
     assert_eq!(code, 0, "{out}\n{err}");
-    let mut c = runner();
-    c.arg("--fmu")
-        .arg(controller_fmu())
-        .args([
-            "--fast",
-            "--duration",
-            "1",
-            "--quiet",
-            "--set",
-            "k=-1",
-            "--log",
-        ])
-        .arg(dir.join("log.csv"));
-    let (code, out, err) = text(&output(c));
+    let (code, out, err) = run_with("k=-1");
     assert_eq!(code, 2, "{out}\n{err}");
 }
 
