@@ -171,10 +171,6 @@ def certificate(res, model, rep, T):
                 radius=rep["radius"], peak=rep["peak"])
 
 
-# Marks a check wall time that is the main run's own (no separate rerun).
-W_MAIN = "main"
-
-
 def same(*objs) -> bool:
     """Bit-for-bit equality of result structures, NaN equal to NaN (a lost run's RMS)."""
     canon = [json.dumps(o, sort_keys=True, default=repr) for o in objs]
@@ -233,8 +229,7 @@ def run_studies(client, *, quick, controller, plant, table1, n_mc, seed, workers
     for nw in (1, 2):
         if local_workers == nw:
             tables[nw], per_run[nw], reused = tables["main"], main_runs, nw
-            res["wall"][f"mc_check_{nw}"] = W_MAIN
-            continue
+            continue  # no rerun, so no wall time of its own
         with LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
                 Client(cl) as c:
             t = time.time()

@@ -278,7 +278,7 @@ def write(res, out: Path):
         if ok else "**An observed error exceeds the tight bound** (see the table): the measured mu "
         "(differences at 1 ms) understates the true sup of e^(r) within a sample.") + "\n")
     add("## Wall times\n")
-    w_check = sum(v for k, v in W.items() if k.startswith("mc_check_") and not isinstance(v, str))
+    w_check = sum(v for k, v in W.items() if k.startswith("mc_check_"))
     add(f"Paper figures and certificate runs {W['paper']:.0f} s, sweeps {W['sweeps']:.0f} s, Monte Carlo {W['mc']:.0f} s, "
         f"determinism rerun {w_check:.0f} s, total {res.get('wall_total', float('nan')):.0f} s (including cluster start-up and the Table 1 FMU build).\n")
     (out / "results.md").write_text("\n".join(L))
