@@ -102,7 +102,7 @@ pub fn index_html(
     h.push_str(&format!(
         "<ul>\n<li>FMI 2.0 Co-Simulation, modelIdentifier <code>{}</code></li>\n\
          <li>version {}, GUID <code>{}</code></li>\n\
-         <li>platform: <code>binaries/linux64/{}.so</code></li>\n",
+         <li>binaries: <code>binaries/&lt;platform&gt;/{}.&lt;so|dll|dylib&gt;</code>, one for each platform folder of the archive</li>\n",
         escape_html(&md.model_identifier),
         escape_html(&md.version),
         escape_html(&md.guid),

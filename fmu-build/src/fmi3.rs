@@ -6,8 +6,8 @@
 //! variable list (derived by `fmi_layer::fmi3::variables` from the model's FMI 2.0-style
 //! table and its clocks), the interfaces and their flags, the documentation page, and the
 //! binaries of the thin cdylib crates `fmus/controller-fmi3` and `fmus/plant-fmi3`. The
-//! binaries go to `binaries/x86_64-linux/` (the FMI 3.0 platform tuple, section 2.5.1.4)
-//! and carry the same reference results as the FMI 2.0 FMUs ([`crate::lsref`]).
+//! binaries go to `binaries/<platform tuple>/` (section 2.5.1.4; [`crate::platform`])
+//! and the FMUs carry the same reference results as the FMI 2.0 FMUs ([`crate::lsref`]).
 
 use std::fs;
 use std::path::Path;
@@ -25,9 +25,6 @@ use crate::{controller, lsref, plant};
 /// The output subdirectory of the FMI 3.0 FMUs (`target/fmu/fmi3/`), also of their
 /// checked-in XML (`modelDescription/fmi3/`).
 pub const SUBDIR: &str = "fmi3";
-
-/// The FMI 3.0 platform tuple of the binaries (`binaries/x86_64-linux/`).
-pub const PLATFORM: &str = "x86_64-linux";
 
 /// The cargo package of the controller's FMI 3.0 binary.
 pub const CONTROLLER_CRATE: &str = "udesmc-controller-fmi3";
@@ -231,7 +228,7 @@ pub fn index_html(
     h.push_str(&format!(
         "<ul>\n<li>FMI 3.0 {}, modelIdentifier <code>{}</code></li>\n\
          <li>version {}, instantiationToken <code>{}</code></li>\n\
-         <li>platform: <code>binaries/{PLATFORM}/{}.so</code></li>\n",
+         <li>binaries: <code>binaries/&lt;platform&gt;/{}.&lt;so|dll|dylib&gt;</code>, one for each platform tuple folder of the archive</li>\n",
         kinds.join(" and "),
         escape_html(&md.model_identifier),
         escape_html(&md.version),

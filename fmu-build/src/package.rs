@@ -11,21 +11,27 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipWriter};
 
-/// The platform directory under `binaries/`.
-pub const PLATFORM: &str = "linux64";
+/// One binary of an FMU: its folder under `binaries/` and its bytes.
+#[derive(Debug, Clone)]
+pub struct Binary {
+    /// The platform folder (`linux64`, `win64`, `darwin64`, `aarch64-linux`,
+    /// `x86_64-windows`, ...: [`crate::platform::folder`]).
+    pub folder: String,
+    /// The file name extension (`so`, `dll`, `dylib`).
+    pub extension: &'static str,
+    /// The built library, stored as `binaries/<folder>/<modelIdentifier>.<extension>`.
+    pub bytes: Vec<u8>,
+}
 
 /// Everything that goes into one FMU.
 #[derive(Debug, Clone)]
 pub struct FmuContents {
-    /// modelIdentifier: names the `.fmu`, and the `.so` inside it.
+    /// modelIdentifier: names the `.fmu`, and each binary inside it.
     pub model_identifier: String,
     /// The text of `modelDescription.xml`.
     pub model_description_xml: String,
-    /// The built shared library, stored as `binaries/<platform>/<modelIdentifier>.so`.
-    pub library: PathBuf,
-    /// The platform directory under `binaries/`: [`PLATFORM`] (`linux64`) for FMI 2.0,
-    /// [`crate::fmi3::PLATFORM`] (`x86_64-linux`) for FMI 3.0.
-    pub platform: &'static str,
+    /// The binaries, one a platform folder (at least one).
+    pub binaries: Vec<Binary>,
     /// Files under `resources/`, as (path relative to `resources/`, bytes).
     pub resources: Vec<(String, Vec<u8>)>,
     /// The text of `documentation/index.html`.
@@ -65,8 +71,18 @@ impl Drop for TempFile {
 /// On error nothing is left behind, and an existing FMU of the same name is untouched.
 pub fn write_fmu(out_dir: &Path, contents: &FmuContents) -> Result<PathBuf, String> {
     let id = &contents.model_identifier;
-    let library = fs::read(&contents.library)
-        .map_err(|e| format!("cannot read {}: {e}", contents.library.display()))?;
+    if contents.binaries.is_empty() {
+        return Err(format!("{id}: no binary to package"));
+    }
+    for b in &contents.binaries {
+        let safe = !b.folder.is_empty()
+            && b.folder
+                .bytes()
+                .all(|c| c.is_ascii_alphanumeric() || c == b'_' || c == b'-');
+        if !safe {
+            return Err(format!("bad binaries folder {:?}", b.folder));
+        }
+    }
     fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
     let final_path = fmu_path(out_dir, id);
     let temp = TempFile {
@@ -94,16 +110,18 @@ pub fn write_fmu(out_dir: &Path, contents: &FmuContents) -> Result<PathBuf, Stri
         text,
         contents.model_description_xml.as_bytes(),
     )?;
-    let platform = contents.platform;
-    for d in ["binaries/", &format!("binaries/{platform}/")] {
-        zip.add_directory(d, dir).map_err(|e| ctx(&e))?;
+    zip.add_directory("binaries/", dir).map_err(|e| ctx(&e))?;
+    for b in &contents.binaries {
+        let folder = &b.folder;
+        zip.add_directory(format!("binaries/{folder}/"), dir)
+            .map_err(|e| ctx(&e))?;
+        add(
+            &mut zip,
+            &format!("binaries/{folder}/{id}.{}", b.extension),
+            binary,
+            &b.bytes,
+        )?;
     }
-    add(
-        &mut zip,
-        &format!("binaries/{platform}/{id}.so"),
-        binary,
-        &library,
-    )?;
     zip.add_directory("resources/", dir).map_err(|e| ctx(&e))?;
     for (name, bytes) in &contents.resources {
         if name.starts_with('/') || name.split('/').any(|c| c == ".." || c.is_empty()) {
@@ -167,8 +185,8 @@ pub struct Prepared {
     /// The reference results and their manifest ([`crate::lsref`]), as (archive path, bytes);
     /// empty when they do not apply to this build.
     pub extra_files: Vec<(String, Vec<u8>)>,
-    /// An FMI 3.0 FMU ([`crate::fmi3`]): written to `<out>/fmi3/`, binary under
-    /// `binaries/x86_64-linux/`.
+    /// An FMI 3.0 FMU ([`crate::fmi3`]): written to `<out>/fmi3/`, its binaries in the
+    /// FMI 3.0 platform folders.
     pub fmi3: bool,
 }
 
@@ -177,12 +195,22 @@ mod tests {
     use super::*;
     use std::io::Read;
 
-    fn contents(lib: PathBuf) -> FmuContents {
+    fn contents(lib: &[u8]) -> FmuContents {
         FmuContents {
             model_identifier: "Thing".into(),
             model_description_xml: "<fmiModelDescription/>\n".into(),
-            library: lib,
-            platform: PLATFORM,
+            binaries: vec![
+                Binary {
+                    folder: "linux64".into(),
+                    extension: "so",
+                    bytes: lib.to_vec(),
+                },
+                Binary {
+                    folder: "win64".into(),
+                    extension: "dll",
+                    bytes: b"MZ fake".to_vec(),
+                },
+            ],
             resources: vec![("config.toml".into(), b"a = 1\n".to_vec())],
             documentation_html: "<html></html>\n".into(),
             extra_files: vec![
@@ -195,10 +223,8 @@ mod tests {
     #[test]
     fn writes_the_fmi_layout() {
         let dir = tempfile::tempdir().unwrap();
-        let lib = dir.path().join("libthing.so");
-        fs::write(&lib, b"\x7fELF fake").unwrap();
         let out = dir.path().join("out");
-        let p = write_fmu(&out, &contents(lib)).unwrap();
+        let p = write_fmu(&out, &contents(b"\x7fELF fake")).unwrap();
         assert_eq!(p, out.join("Thing.fmu"));
         let mut z = zip::ZipArchive::new(File::open(&p).unwrap()).unwrap();
         let mut names: Vec<String> = z.file_names().map(str::to_string).collect();
@@ -209,6 +235,8 @@ mod tests {
                 "binaries/",
                 "binaries/linux64/",
                 "binaries/linux64/Thing.so",
+                "binaries/win64/",
+                "binaries/win64/Thing.dll",
                 "documentation/",
                 "documentation/index.html",
                 "documentation/x.txt",
@@ -246,13 +274,19 @@ mod tests {
         let out = dir.path().join("out");
         fs::create_dir_all(&out).unwrap();
         fs::write(out.join("Thing.fmu"), b"previous good FMU").unwrap();
-        // Missing library.
-        let err = write_fmu(&out, &contents(dir.path().join("missing.so"))).unwrap_err();
-        assert!(err.contains("missing.so"), "{err}");
+        // No binary, or a folder that would escape binaries/.
+        let mut c = contents(b"x");
+        c.binaries.clear();
+        let err = write_fmu(&out, &c).unwrap_err();
+        assert!(err.contains("no binary to package"), "{err}");
+        for bad in ["", "../x", "a/b", "linux64/"] {
+            let mut c = contents(b"x");
+            c.binaries[1].folder = bad.into();
+            let err = write_fmu(&out, &c).unwrap_err();
+            assert!(err.contains("bad binaries folder"), "{bad}: {err}");
+        }
         // Bad resource path: fails after the temp file was created.
-        let lib = dir.path().join("lib.so");
-        fs::write(&lib, b"x").unwrap();
-        let mut c = contents(lib);
+        let mut c = contents(b"x");
         c.resources.push(("../escape".into(), vec![]));
         assert!(
             write_fmu(&out, &c)
@@ -267,7 +301,7 @@ mod tests {
             "extra//x",
             "binaries/linux64/x.so",
         ] {
-            let mut c = contents(dir.path().join("lib.so"));
+            let mut c = contents(b"x");
             c.extra_files.push((bad.into(), vec![]));
             let e = write_fmu(&out, &c).unwrap_err();
             assert!(e.contains("bad extra file path"), "{bad}: {e}");

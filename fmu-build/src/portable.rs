@@ -1,7 +1,8 @@
-//! The portable build: the FMU libraries linked against glibc 2.17 with
-//! [cargo-zigbuild](https://github.com/rust-cross/cargo-zigbuild) and the zig toolchain
-//! of PyPI's `ziglang` package, so that they load on every x86_64 Linux with glibc 2.17
-//! or newer, not only on the build machine's (see fmu-build/README.md).
+//! The zig tools: [cargo-zigbuild](https://github.com/rust-cross/cargo-zigbuild) and the
+//! zig toolchain of PyPI's `ziglang` package, which link the Linux libraries against
+//! glibc 2.17, so that they load on every x86_64 and aarch64 Linux with glibc 2.17 or
+//! newer, not only on the build machine's, and link the macOS dylibs (see
+//! fmu-build/README.md; [`crate::toolchain`] builds with them).
 //!
 //! Both tools are installed by [`ensure_tools`], pinned, into a Python virtual
 //! environment under the target directory (`<target>/fmu-build-tools/`, about 450 MB,
@@ -15,12 +16,6 @@ use crate::glibc::GlibcVersion;
 
 /// The glibc the portable FMU libraries are linked against, and the newest they may need.
 pub const GLIBC_BASELINE: [u32; 2] = [2, 17];
-
-/// The Rust target of the FMU libraries (`binaries/linux64`).
-pub const RUST_TARGET: &str = "x86_64-unknown-linux-gnu";
-
-/// The target as cargo-zigbuild takes it: the Rust target with the glibc version.
-pub const ZIGBUILD_TARGET: &str = "x86_64-unknown-linux-gnu.2.17";
 
 /// The pinned PyPI packages of the tools environment.
 pub const TOOL_PACKAGES: [&str; 2] = ["cargo-zigbuild==0.24.1", "ziglang==0.17.1"];
@@ -38,7 +33,7 @@ pub fn baseline() -> GlibcVersion {
 }
 
 /// The installed tools.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Tools {
     /// The `cargo-zigbuild` executable.
     pub cargo_zigbuild: PathBuf,
@@ -136,27 +131,4 @@ fn install(tmp: &Path) -> Result<(), String> {
     )?;
     std::fs::write(tmp.join(COMPLETE), TOOL_PACKAGES.join("\n") + "\n")
         .map_err(|e| format!("cannot write {}: {e}", tmp.join(COMPLETE).display()))
-}
-
-/// `cargo zigbuild --release --target x86_64-unknown-linux-gnu.2.17 -p <crate>...`.
-pub fn build(ws: &Workspace, tools: &Tools, crates: &[&str]) -> Result<(), String> {
-    let mut cmd = Command::new(&tools.cargo_zigbuild);
-    cmd.current_dir(&ws.root)
-        .env("CARGO", crate::cargo::cargo_program())
-        .env("CARGO_ZIGBUILD_PYTHON_PATH", &tools.python)
-        .args(["zigbuild", "--release", "--target", ZIGBUILD_TARGET])
-        .arg("--manifest-path")
-        .arg(ws.root.join("Cargo.toml"));
-    for c in crates {
-        cmd.args(["-p", c]);
-    }
-    run(&mut cmd, "portable build (glibc 2.17)")
-}
-
-/// Where the portable build puts the cdylib of `crate_name`.
-pub fn library_path(ws: &Workspace, crate_name: &str) -> PathBuf {
-    ws.target_dir
-        .join(RUST_TARGET)
-        .join("release")
-        .join(format!("lib{}.so", crate_name.replace('-', "_")))
 }

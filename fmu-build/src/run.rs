@@ -7,10 +7,13 @@ use std::process::ExitCode;
 use clap::{Parser, ValueEnum};
 use fmi_layer::ModelDescription;
 
+use crate::binary;
 use crate::cargo::{self, Workspace};
 use crate::controller;
-use crate::glibc::{self, GlibcVersion};
-use crate::package::{self, FmuContents};
+use crate::glibc::GlibcVersion;
+use crate::package::{self, Binary, FmuContents};
+use crate::platform::{self, FmiVersion, Os, Platform};
+use crate::toolchain::{self, Linker, Route};
 use crate::{doc, lsref, plant, portable, xml};
 
 /// How the shared libraries were (or are taken as) built.
@@ -56,11 +59,23 @@ pub struct Cli {
     /// native ones with `--native`).
     #[arg(long)]
     pub skip_cargo_build: bool,
-    /// Build with this machine's toolchain (`cargo build --release`) instead of the
-    /// portable build against glibc 2.17 (`cargo zigbuild`); the FMUs then need this
-    /// machine's glibc or newer, and a warning names it.
+    /// Build x86_64 Linux with this machine's toolchain (`cargo build --release`) instead
+    /// of the portable build against glibc 2.17 (`cargo zigbuild`); the FMUs then need
+    /// this machine's glibc or newer, and a warning names it.
     #[arg(long)]
     pub native: bool,
+    /// The platforms to build: a comma-separated list of x86_64-linux, aarch64-linux,
+    /// x86_64-windows, x86_64-darwin, aarch64-darwin, or `all`. A listed platform that
+    /// cannot be built here is an error (no FMU written). Without it, every platform
+    /// whose toolchain is present is built, and each other one is named with what is
+    /// missing and the command that provides it.
+    #[arg(long, value_name = "LIST")]
+    pub platforms: Option<String>,
+    /// Check every binary inside the FMUs given (format, architecture, exported
+    /// functions, imported libraries, glibc, minimum macOS, code signature), print one
+    /// line each and exit: non-zero if any check fails.
+    #[arg(long, value_name = "FMU", num_args = 1..)]
+    pub inspect: Vec<PathBuf>,
     /// Write only `<modelIdentifier>.xml` files into DIR (no build, no FMU); used to
     /// refresh the checked-in copies: `--write-model-descriptions modelDescription`.
     #[arg(long, value_name = "DIR")]
@@ -238,6 +253,15 @@ pub fn run(cli: &Cli) -> ExitCode {
             }
         };
     }
+    if !cli.inspect.is_empty() {
+        return match inspect_fmus(&cli.inspect) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let ws = match cargo::locate(&cargo::default_manifest()) {
         Ok(ws) => ws,
         Err(e) => {
@@ -304,65 +328,272 @@ pub fn run(cli: &Cli) -> ExitCode {
         return exit(failed);
     }
 
-    let mut build = if cli.native {
-        Build::Native
-    } else {
-        Build::Portable
+    let (wanted, strict) = match &cli.platforms {
+        Some(list) => match platform::parse_list(list) {
+            Ok(p) => (p, true),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        None => (Platform::ALL.to_vec(), false),
     };
-    if !ready.is_empty() && !cli.skip_cargo_build {
-        let crates: Vec<&str> = ready.iter().map(|p| p.crate_name).collect();
-        let built = match build {
-            Build::Native => cargo::build_release(&ws, &crates),
-            Build::Portable => match portable::ensure_tools(&ws) {
-                Ok(tools) => portable::build(&ws, &tools, &crates),
-                Err(e) => {
-                    eprintln!(
-                        "warning: the portable build (glibc {}) is not possible here: {e}\n\
-                         warning: building natively instead; these FMUs will need this machine's \
-                         glibc or newer (named below), not glibc {}",
-                        portable::baseline(),
-                        portable::baseline()
-                    );
-                    build = Build::Native;
-                    cargo::build_release(&ws, &crates)
+    let crates: Vec<&str> = ready.iter().map(|p| p.crate_name).collect();
+    let built = if cli.skip_cargo_build {
+        already_built(&ws, &wanted, strict, cli.native, &crates)
+    } else {
+        choose_routes(&ws, &wanted, strict, cli.native).and_then(|routes| {
+            for route in &routes {
+                if !crates.is_empty() {
+                    toolchain::build(&ws, route, &crates)?;
                 }
-            },
-        };
-        if let Err(e) = built {
+            }
+            Ok(routes
+                .iter()
+                .map(|r| Built {
+                    platform: r.platform,
+                    native: r.linker == Linker::Native,
+                })
+                .collect())
+        })
+    };
+    let built = match built {
+        Ok(b) => b,
+        Err(e) => {
             eprintln!("error: {e}\nerror: no FMU written");
             return ExitCode::FAILURE;
         }
-    }
+    };
 
     let out = cli.out.clone().unwrap_or_else(|| ws.root.join(DEFAULT_OUT));
     for p in ready {
-        if let Err(e) = package_one(&ws, &out, p, build) {
+        if let Err(e) = package_one(&ws, &out, p, &built) {
             eprintln!("error: {e}");
             failed = true;
         }
     }
+    let names: Vec<&str> = built.iter().map(|b| b.platform.tuple()).collect();
+    println!("fmu-build: platforms packaged: {}", names.join(", "));
     exit(failed)
 }
 
-/// The library to package, after checking the glibc it needs: at most the baseline for a
-/// portable build (else an error), and a warning naming it for a native one.
-fn checked_library(ws: &Workspace, crate_name: &str, build: Build) -> Result<PathBuf, String> {
-    let library = match build {
-        Build::Native => cargo::release_library(ws, crate_name)?,
-        Build::Portable => {
-            let path = portable::library_path(ws, crate_name);
-            if !path.is_file() {
-                return Err(format!(
-                    "{} not found (build it without --skip-cargo-build)",
-                    path.display()
-                ));
-            }
-            path
+/// A platform whose libraries are built, and whether natively (`--native`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Built {
+    /// The platform.
+    pub platform: Platform,
+    /// Built by `cargo build --release` for this machine (x86_64 Linux, `--native`).
+    pub native: bool,
+}
+
+impl Built {
+    /// Where cargo put its release libraries.
+    fn dir(&self, ws: &Workspace) -> PathBuf {
+        if self.native {
+            ws.target_dir.join("release")
+        } else {
+            ws.target_dir
+                .join(self.platform.rust_target())
+                .join("release")
         }
+    }
+
+    fn library(&self, ws: &Workspace, crate_name: &str) -> PathBuf {
+        self.dir(ws)
+            .join(self.platform.cargo_library_name(crate_name))
+    }
+}
+
+/// `--skip-cargo-build`: the wanted platforms whose libraries are there. A platform
+/// asked for by name (`strict`) whose libraries are missing is an error; without
+/// `--platforms`, the platforms found are packaged and the others named.
+fn already_built(
+    ws: &Workspace,
+    wanted: &[Platform],
+    strict: bool,
+    native: bool,
+    crates: &[&str],
+) -> Result<Vec<Built>, String> {
+    let mut out = Vec::new();
+    let mut absent = Vec::new();
+    for &platform in wanted {
+        let b = Built {
+            platform,
+            native: native && platform == Platform::X86_64Linux,
+        };
+        match crates
+            .iter()
+            .map(|c| b.library(ws, c))
+            .find(|p| !p.is_file())
+        {
+            None => out.push(b),
+            Some(path) => absent.push(format!(
+                "{}: {} not found (build it without --skip-cargo-build)",
+                platform,
+                path.display()
+            )),
+        }
+    }
+    if strict && !absent.is_empty() || out.is_empty() {
+        return Err(absent.join("\n"));
+    }
+    for a in &absent {
+        eprintln!("warning: {a}; the FMUs will have no binary for it");
+    }
+    Ok(out)
+}
+
+/// The route of each wanted platform. A platform that cannot be built is an error when
+/// `strict` (it was asked for by name), else a warning naming what is missing; x86_64
+/// Linux then falls back to the native build, as it always has.
+fn choose_routes(
+    ws: &Workspace,
+    wanted: &[Platform],
+    strict: bool,
+    native: bool,
+) -> Result<Vec<Route>, String> {
+    let needs_zig = wanted
+        .iter()
+        .any(|&p| p.os() != Os::Windows && !(p == Platform::X86_64Linux && native));
+    let zig = if needs_zig {
+        portable::ensure_tools(ws)
+    } else {
+        Err("not needed".into())
     };
-    let needs = glibc::required_glibc(&library)?;
-    eprintln!("{}", glibc_verdict(&library, build, needs.as_ref())?);
-    Ok(library)
+    let mut routes = Vec::new();
+    let mut missing = Vec::new();
+    for &p in wanted {
+        match toolchain::route(p, native, &zig) {
+            Ok(r) => routes.push(r),
+            Err(m) if strict => return Err(m.to_string()),
+            Err(m) if p == Platform::X86_64Linux => {
+                eprintln!(
+                    "warning: the portable build (glibc {}) is not possible here: {m}\n\
+                     warning: building natively instead; these FMUs will need this machine's \
+                     glibc or newer (named below), not glibc {}",
+                    portable::baseline(),
+                    portable::baseline()
+                );
+                routes.push(toolchain::route(p, true, &zig).map_err(|m| m.to_string())?);
+            }
+            Err(m) => missing.push(m),
+        }
+    }
+    for r in &routes {
+        eprintln!("fmu-build: building {}", r.describe());
+    }
+    for m in &missing {
+        eprintln!(
+            "warning: {m}\nwarning: the FMUs will have no {} binary",
+            m.platform
+        );
+    }
+    if routes.is_empty() {
+        return Err("no platform can be built here".into());
+    }
+    Ok(routes)
+}
+
+/// Reads and checks the library of `crate_name` built for `built`; returns its bytes.
+fn checked_library(
+    ws: &Workspace,
+    crate_name: &str,
+    built: &Built,
+    version: FmiVersion,
+) -> Result<Vec<u8>, String> {
+    let path = built.library(ws, crate_name);
+    let bytes = std::fs::read(&path).map_err(|e| {
+        format!(
+            "cannot read {} ({e}; build it without --skip-cargo-build)",
+            path.display()
+        )
+    })?;
+    let mut slices = binary::inspect(&bytes, &[built.platform])
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let slice = &mut slices[0];
+    if built.native {
+        eprintln!(
+            "{}",
+            glibc_verdict(&path, Build::Native, slice.glibc.as_ref())?
+        );
+        slice.glibc = None;
+    }
+    binary::check_slice(slice, version).map_err(|e| format!("{}: {e}", path.display()))?;
+    eprintln!("fmu-build: {}: {}", path.display(), binary::describe(slice));
+    Ok(bytes)
+}
+
+/// The binaries of one FMU: one a platform folder, and for FMI 2.0 the universal
+/// `darwin64` binary of the macOS slices.
+fn binaries(ws: &Workspace, p: &Prepared, built: &[Built]) -> Result<Vec<Binary>, String> {
+    let version = if p.fmi3 {
+        FmiVersion::Fmi3
+    } else {
+        FmiVersion::Fmi2
+    };
+    let mut out = Vec::new();
+    let mut darwin = Vec::new();
+    for b in built {
+        let bytes = checked_library(ws, p.crate_name, b, version)?;
+        if version == FmiVersion::Fmi2 && b.platform.os() == Os::Darwin {
+            darwin.push((b.platform, bytes.clone()));
+        }
+        if let Some(folder) = platform::folder(version, b.platform) {
+            out.push(Binary {
+                folder: folder.to_string(),
+                extension: b.platform.extension(),
+                bytes,
+            });
+        }
+    }
+    if !darwin.is_empty() {
+        let slices: Vec<Platform> = darwin.iter().map(|(p, _)| *p).collect();
+        let fat = crate::universal::join(darwin.into_iter().map(|(_, b)| b).collect())?;
+        for s in binary::inspect(&fat, &slices)? {
+            binary::check_slice(&s, version)?;
+        }
+        eprintln!(
+            "fmu-build: {}/{}: universal {}",
+            platform::DARWIN64,
+            p.description.model_identifier,
+            slices
+                .iter()
+                .map(|p| p.tuple())
+                .collect::<Vec<_>>()
+                .join(" + ")
+        );
+        out.push(Binary {
+            folder: platform::DARWIN64.to_string(),
+            extension: "dylib",
+            bytes: fat,
+        });
+    }
+    Ok(out)
+}
+
+/// Checks every binary inside each FMU of `paths` ([`binary`]); prints one line each.
+pub fn inspect_fmus(paths: &[PathBuf]) -> Result<(), String> {
+    let mut problems = Vec::new();
+    for path in paths {
+        for (name, report) in crate::inspect::fmu(path)? {
+            match report {
+                Ok(lines) => {
+                    for l in lines {
+                        println!("{}: {name}: {l}", path.display());
+                    }
+                }
+                Err(e) => {
+                    println!("{}: {name}: FAILED: {e}", path.display());
+                    problems.push(format!("{}: {name}: {e}", path.display()));
+                }
+            }
+        }
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} binaries failed their checks", problems.len()))
+    }
 }
 
 /// What to say about a library that needs glibc `needs`: `Err` for a portable build that
@@ -392,26 +623,25 @@ pub fn glibc_verdict(
     }
 }
 
-fn package_one(ws: &Workspace, out: &Path, p: Prepared, build: Build) -> Result<(), String> {
+fn package_one(ws: &Workspace, out: &Path, p: Prepared, built: &[Built]) -> Result<(), String> {
     let id = if p.fmi3 {
         format!("{}/{}", crate::fmi3::SUBDIR, p.description.model_identifier)
     } else {
         p.description.model_identifier.clone()
     };
-    let library = checked_library(ws, p.crate_name, build)
-        .map_err(|e| format!("{id}: {e}; no {id}.fmu written"))?;
-    let (out, platform) = if p.fmi3 {
-        (out.join(crate::fmi3::SUBDIR), crate::fmi3::PLATFORM)
+    let binaries =
+        binaries(ws, &p, built).map_err(|e| format!("{id}: {e}; no {id}.fmu written"))?;
+    let out = if p.fmi3 {
+        out.join(crate::fmi3::SUBDIR)
     } else {
-        (out.to_path_buf(), package::PLATFORM)
+        out.to_path_buf()
     };
     let path = package::write_fmu(
         &out,
         &FmuContents {
             model_identifier: p.description.model_identifier.clone(),
             model_description_xml: p.xml,
-            library,
-            platform,
+            binaries,
             resources: p.resources,
             documentation_html: p.documentation_html,
             extra_files: p.extra_files,

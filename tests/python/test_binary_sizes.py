@@ -3,7 +3,9 @@ the built FMUs (so the README cannot go stale: a size change of more than 0.05 M
 here, and the table is updated from the message).
 
 The table sits between the markers ``<!-- begin binary-sizes -->`` and
-``<!-- end binary-sizes -->``; one row per FMU: ``| `path` | size in MB of its .so |``.
+``<!-- end binary-sizes -->``; one row per binary of each FMU:
+``| `fmu path` | `binary path in the FMU` | size in MB |``; every binary of every FMU
+has its row.
 """
 
 from __future__ import annotations
@@ -13,7 +15,15 @@ import zipfile
 
 from conftest import FMU_DIR
 
-ROW = re.compile(r"^\| `(?P<fmu>[^`]+\.fmu)` \| `(?P<so>[^`]+\.so)` \| (?P<mb>\d+\.\d) \|$")
+ROW = re.compile(
+    r"^\| `(?P<fmu>[^`]+\.fmu)` \| `(?P<so>binaries/[^`]+\.(?:so|dll|dylib))` \| (?P<mb>\d+\.\d) \|$"
+)
+FMUS = [
+    "target/fmu/UdeSmcController.fmu",
+    "target/fmu/FlexibleJoint.fmu",
+    "target/fmu/fmi3/UdeSmcController.fmu",
+    "target/fmu/fmi3/FlexibleJoint.fmu",
+]
 
 
 def readme_sizes(repo) -> dict[tuple[str, str], float]:
@@ -29,8 +39,12 @@ def readme_sizes(repo) -> dict[tuple[str, str], float]:
 
 def test_readme_binary_sizes_are_the_built_ones(repo):
     rows = readme_sizes(repo)
-    # both FMUs, FMI 2.0 and 3.0
-    assert len(rows) == 4, rows
+    # every binary of both FMUs, FMI 2.0 and 3.0, has a row, and no row is extra
+    shipped = set()
+    for fmu in FMUS:
+        with zipfile.ZipFile(FMU_DIR / fmu.removeprefix("target/fmu/")) as z:
+            shipped |= {(fmu, n) for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/")}
+    assert set(rows) == shipped, (sorted(shipped - set(rows)), sorted(set(rows) - shipped))
     wrong = []
     for (fmu, so), mb in rows.items():
         path = FMU_DIR / fmu.removeprefix("target/fmu/")
