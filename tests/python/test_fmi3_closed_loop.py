@@ -66,9 +66,12 @@ def fmi2_run(cache, case, r):
     return cache[(case, r)]
 
 
-def assert_bit_identical(got: dict, want: dict, what: str) -> None:
+def assert_bit_identical(got: dict, want: dict, what: str, min_signals: int = 20) -> None:
+    """Every signal of ``want`` (``"time"`` among them) equal in ``got`` to the last
+    bit; at least ``min_signals`` besides the time (y, u, every estimate: not a
+    handful)."""
     assert sorted(got) == sorted(want), f"{what}: logged signals differ"
-    assert len(want) > 20, sorted(want)  # y, u, every estimate: not a handful
+    assert len(want) - 1 >= min_signals, sorted(want)
     for k in want:
         a, b = np.asarray(got[k]), np.asarray(want[k])
         assert a.shape == b.shape, (what, k)
