@@ -210,9 +210,9 @@ def _child(spec_path: str, out_path: str) -> None:
 
     sim.terminate()
     _stage("terminated")
-    sim.free()  # unloads the FMUs
+    sim.free()  # the instances (fmi3FreeInstance)
     _stage("simulation freed")
-    structure.free()
+    structure.free()  # the loaded FMUs (fmi4c_freeFmu): where 0.7.2 aborts on FMI 3.0
     _stage("structure freed")
     _stage("exiting")
 
