@@ -54,9 +54,10 @@ fn plain_path_from_bytes(_bytes: &[u8]) -> Option<PathBuf> {
 ///
 /// Accepted forms: `file:///abs/path`, `file://localhost/abs/path`,
 /// `file:/abs/path`; `%XX` escapes are decoded. On Windows `file:///C:/dir`
-/// gives `C:/dir`. Anything else (another scheme, a remote host, a relative
-/// path, a bad escape, a non-UTF-8 result on non-Unix platforms) is an `Err`
-/// with the reason.
+/// gives `C:/dir`, and a host names a UNC share (RFC 8089, appendix E.3):
+/// `file://server/share/dir` gives `\\server\share\dir`. Anything else (another
+/// scheme, a remote host on other platforms, a relative path, a bad escape, a
+/// non-UTF-8 result on non-Unix platforms) is an `Err` with the reason.
 pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
     let rest = match uri.get(..5) {
         Some(s) if s.eq_ignore_ascii_case("file:") => &uri[5..],
@@ -67,7 +68,7 @@ pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
         let slash = after.find('/').unwrap_or(after.len());
         let host = &after[..slash];
         if !(host.is_empty() || host.eq_ignore_ascii_case("localhost")) {
-            return Err(format!("'{uri}' names a remote host '{host}'"));
+            return remote_host(uri, host, &after[slash..]);
         }
         &after[slash..]
     } else {
@@ -80,6 +81,38 @@ pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
     let path = path.split(['?', '#']).next().unwrap_or("");
     let bytes = percent_decode(path).map_err(|e| format!("'{uri}': {e}"))?;
     bytes_to_path(bytes).map_err(|e| format!("'{uri}': {e}"))
+}
+
+/// `file://host/path`: a UNC path on Windows ([`unc_path`]).
+#[cfg(windows)]
+fn remote_host(uri: &str, host: &str, path: &str) -> Result<PathBuf, String> {
+    unc_path(host, path)
+        .map(PathBuf::from)
+        .map_err(|e| format!("'{uri}': {e}"))
+}
+
+/// `file://host/path`: refused where no UNC paths exist.
+#[cfg(not(windows))]
+fn remote_host(uri: &str, host: &str, _path: &str) -> Result<PathBuf, String> {
+    Err(format!("'{uri}' names a remote host '{host}'"))
+}
+
+/// The UNC path `\\host\share\dir` of `file://host/share/dir` (host and path
+/// percent-decoded, `/` made `\`); the share must be named.
+#[cfg(any(windows, test))]
+fn unc_path(host: &str, path: &str) -> Result<String, String> {
+    let path = path.split(['?', '#']).next().unwrap_or("");
+    let decode = |s: &str| {
+        String::from_utf8(percent_decode(s)?).map_err(|_| "decoded path is not UTF-8".to_string())
+    };
+    let (host, path) = (decode(host)?, decode(path)?);
+    let share = path.trim_start_matches('/');
+    if share.split('/').next().unwrap_or("").is_empty() {
+        return Err(format!(
+            "the UNC host '{host}' is not followed by a share name"
+        ));
+    }
+    Ok(format!("\\\\{host}\\{}", share.replace('/', "\\")))
 }
 
 fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
@@ -123,6 +156,38 @@ fn bytes_to_path(bytes: Vec<u8>) -> Result<PathBuf, String> {
         }
     }
     Ok(PathBuf::from(s))
+}
+
+#[cfg(test)]
+mod unc_tests {
+    use super::*;
+
+    #[test]
+    fn unc_paths() {
+        assert_eq!(
+            unc_path("server", "/share/a%20b/%C3%A9/resources").unwrap(),
+            r"\\server\share\a b\é\resources"
+        );
+        assert_eq!(unc_path("server", "/share/").unwrap(), r"\\server\share\");
+        assert!(unc_path("server", "/").unwrap_err().contains("'server'"));
+        assert!(unc_path("server", "").is_err());
+        assert!(unc_path("server", "/share/%zz").is_err());
+    }
+
+    /// What a Windows host passes (run under wine: tests/python/test_cross_platform.py
+    /// runs the same forms through the built DLLs).
+    #[cfg(windows)]
+    #[test]
+    fn windows_forms() {
+        let p = |s: &str| file_uri_to_path(s).unwrap();
+        assert_eq!(p("file:///C:/a%20b/res"), PathBuf::from("C:/a b/res"));
+        assert_eq!(p("file://localhost/Z:/%C3%A9/"), PathBuf::from("Z:/é/"));
+        assert_eq!(
+            p("file://server/share/a%20b/res"),
+            PathBuf::from(r"\\server\share\a b\res")
+        );
+        assert!(file_uri_to_path("file://server/").is_err());
+    }
 }
 
 #[cfg(all(test, unix))]
