@@ -203,7 +203,8 @@ static void open_fmu(Fmu *m, double stop)
         Fmi2Call enter = (Fmi2Call)symbol(m, "fmi2EnterInitializationMode");
         check(enter(m->inst), m, "fmi2EnterInitializationMode");
     } else {
-        m->inst = ((Fmi3Instantiate)m->f[F_INST])(m->name, m->token, m->resources, false, false,
+        /* loggingOn: FMI 3.0 logs nothing at all without it, not even why it failed */
+        m->inst = ((Fmi3Instantiate)m->f[F_INST])(m->name, m->token, m->resources, false, true,
                                                   false, false, NULL, 0, m, logger3, NULL);
         if (!m->inst)
             fail("instantiate returned NULL:", m->name);
