@@ -2,7 +2,9 @@
 
 An independent C importer (tests/cross/master.c, FMI 2.0 and 3.0, computing only with
 +, -, *, /) is built for linux64 (gcc), win64 (x86_64-w64-mingw32-gcc, run under wine64)
-and aarch64-linux (aarch64-linux-gnu-gcc, run under qemu-aarch64). On each it runs
+and aarch64-linux (aarch64-linux-gnu-gcc, run under qemu-aarch64); the linux64 build also runs
+with glibc's FMA/AVX2/AVX-512 kernels turned off (``linux64-no-fma``: another x86_64 CPU,
+for glibc picks its libm kernels by CPU). On each it runs
 
 * the closed loop of the controller FMU against the plant FMU (the FMI 2.0 pair and the
   FMI 3.0 pair), 10 s at the controller's sample period, and
@@ -50,7 +52,10 @@ U_M = [(0, 0.0), (500, 0.5), (3000, -0.5), (6000, 0.25)]
 # a folder name with a space, Latin-1 and non-Latin-1 characters (LoadLibraryA could not)
 ODD = "fmu dir é ü Ω 日本"
 VERSIONS = (2, 3)
-CROSS_PLATFORMS = ("win64", "aarch64-linux")
+# linux64-no-fma: the linux64 binaries with glibc told that the CPU has no FMA, AVX2 or
+# AVX-512 (glibc picks its libm kernels, sin and cos among them, by CPU feature)
+CROSS_PLATFORMS = ("win64", "aarch64-linux", "linux64-no-fma")
+NO_FMA = {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX512F"}  # as tests/run's OTHER_CPU_GLIBC
 WINE_ENV = {"WINEDEBUG": "-all", "LC_ALL": "C.UTF-8"}
 
 
@@ -73,6 +78,7 @@ PLATFORMS = {
     "aarch64-linux": Platform("aarch64-linux", "aarch64-linux-gnu-gcc", ("-ldl",),
                               {2: "aarch64-linux", 3: "aarch64-linux"}, ".so", "master"),
 }
+PLATFORMS["linux64-no-fma"] = PLATFORMS["linux64"]
 
 
 def tool(name: str, *fallbacks: str) -> str:
@@ -99,6 +105,8 @@ def run_prefix(platform: str, wineprefix: Path | None) -> tuple[list[str], dict]
             pytest.fail(f"{sysroot} has no ld-linux-aarch64.so.1: install libc6-dev-arm64-cross "
                         "(tests/run does)", pytrace=False)
         return [tool("qemu-aarch64"), "-L", str(sysroot)], dict(os.environ)
+    if platform == "linux64-no-fma":
+        return [], {**os.environ, **NO_FMA}
     return [], dict(os.environ)
 
 
@@ -108,6 +116,8 @@ def masters(tmp_path_factory) -> dict[str, Path]:
     """master (and for win64 the stand-in bcryptprimitives.dll beside it) per platform."""
     out = {}
     for name, p in PLATFORMS.items():
+        if name == "linux64-no-fma":
+            continue  # the linux64 master, run with NO_FMA
         d = tmp_path_factory.mktemp(f"master-{name}")
         exe = d / p.exe
         cc = tool(p.compiler)
@@ -118,6 +128,7 @@ def masters(tmp_path_factory) -> dict[str, Path]:
                             str(CROSS / "bcryptprimitives.c"), "-ladvapi32"],
                            check=True, timeout=300)
         out[name] = exe
+    out["linux64-no-fma"] = out["linux64"]
     return out
 
 
