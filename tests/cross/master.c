@@ -80,6 +80,8 @@ typedef int (*Fmi3DoStep)(Fmi3Instance c, double t, double h, bool no_set_prior,
                           bool *event_needed, bool *terminate, bool *early_return,
                           double *last_time);
 
+typedef void (*Fn)(void); /* any function, cast to its type at the call */
+
 #define MAXV 64
 #define LINE 8192
 
@@ -89,14 +91,14 @@ typedef struct {
     size_t n_in, n_out, n_values; /* n_values: sum of the outputs' counts */
     size_t count[MAXV];
     void *lib, *inst;
-    void *f[8]; /* instantiate, setup/enter-init, exit-init, get, set, do-step, terminate, free */
+    Fn f[8]; /* instantiate, setup/enter-init, exit-init, get, set, do-step, terminate, free */
 } Fmu;
 
 enum { F_INST, F_INIT, F_EXIT, F_GET, F_SET, F_STEP, F_TERM, F_FREE };
 
 static int fmi = 0;
 
-static void fail(const char *what, const char *detail)
+static _Noreturn void fail(const char *what, const char *detail)
 {
     printf("FAIL %s %s\n", what, detail ? detail : "");
     fflush(stdout);
@@ -106,9 +108,7 @@ static void fail(const char *what, const char *detail)
 static void check(int status, const Fmu *m, const char *call)
 {
     if (status != 0) {
-        char s[64];
-        snprintf(s, sizeof s, "returned status %d", status);
-        printf("FAIL %s %s: %s\n", m->name, call, s);
+        printf("FAIL %s %s: returned status %d\n", m->name, call, status);
         fflush(stdout);
         exit(1);
     }
@@ -133,16 +133,18 @@ static void *load_library(const char *path)
 #endif
 }
 
-static void *symbol(Fmu *m, const char *name)
+static Fn symbol(Fmu *m, const char *name)
 {
 #ifdef _WIN32
-    void *p = (void *)GetProcAddress((HMODULE)m->lib, name);
+    Fn f = (Fn)GetProcAddress((HMODULE)m->lib, name);
 #else
     void *p = dlsym(m->lib, name);
+    Fn f;
+    memcpy(&f, &p, sizeof f); /* POSIX: a dlsym result may be used as a function pointer */
 #endif
-    if (!p)
+    if (!f)
         fail("missing symbol", name);
-    return p;
+    return f;
 }
 
 static const char *const FMI2_NAMES[8] = {
@@ -405,7 +407,6 @@ static Fmu *role(Plan *p, const char *name, size_t n_in)
             return &p->fmu[i];
         }
     fail("plan has no fmu", name);
-    return NULL;
 }
 
 /* ---- (a) the closed loop ---- */

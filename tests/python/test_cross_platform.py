@@ -43,7 +43,7 @@ import reference as ref
 from conftest import CONTROLLER, PLANT, REPO, fmu3_path, fmu_path
 
 CROSS = REPO / "tests" / "cross"
-CFLAGS = ["-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
+CFLAGS = ["-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 H = 1e-3  # the controller's sample period (its DefaultExperiment stepSize)
 T_END = 10.0
 STEPS = round(T_END / H)
@@ -451,3 +451,13 @@ def test_unc_resource_location_is_refused_naming_the_path(runner, unpacked, vers
     assert run.returncode == 1 and run.lines[:1] == [f"FAIL instantiate returned NULL: {CONTROLLER}"], (
         run.lines[:3], run.stderr[-2000:])
     assert named in run.stderr, run.stderr[-2000:]
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_master_fails_on_a_refused_call(runner, unpacked, version):
+    """The master reports a refused call and exits 1 (so that its successes mean something)."""
+    token = variables(built_fmu(CONTROLLER, version)).token
+    plan = ref_plan(CONTROLLER, version, "linux64", unpacked[CONTROLLER, version], steps=SHORT)
+    run = runner("linux64", plan.replace(f"token {token}", "token {00000000-0000-0000-0000-000000000000}"))
+    assert run.returncode == 1 and run.lines == [f"FAIL instantiate returned NULL: {CONTROLLER}"], run.lines
+    assert "00000000-0000-0000-0000-000000000000" in run.stderr, run.stderr[-2000:]
