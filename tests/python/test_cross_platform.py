@@ -17,6 +17,13 @@ a space and non-ASCII characters. Under wine, the resource locations Windows hos
 are tried too (``file:///C:/``, ``file:///Z:/`` percent-escaped, ``file://server/share``,
 FMI 3.0 paths with backslashes, with and without the trailing separator).
 
+Bit-identity asks that an FMU's results not depend on the platform's libm, and today they
+do: none of these sin is correctly rounded everywhere, and they round some arguments
+differently. sin(0x3fdc5fa61d193171) (q_l at 1.53 s): glibc (x86_64 FMA and SSE2 kernels,
+aarch64) 0x3fdb74087820b05e, wine's msvcrt.dll ...b05f; sin(0x3fdfd5e6f83fe1d5) (q_l at
+2.264 s): glibc x86_64 FMA kernel, aarch64 and wine 0x3fde89f017cc4282, glibc's SSE2 kernel
+(a CPU without FMA) ...4281. Both show in the plant's outputs.
+
 Nothing is skipped: a missing tool (compiler, wine64, qemu-aarch64) or a missing binary
 folder in an FMU fails, naming what is missing (tests/run provisions the tools and
 fmu-build puts every platform's binary into the FMUs). Wine 8.0 lacks
@@ -61,7 +68,6 @@ WINE_ENV = {"WINEDEBUG": "-all", "LC_ALL": "C.UTF-8"}
 
 @dataclass(frozen=True)
 class Platform:
-    name: str
     compiler: str
     libs: tuple[str, ...]
     folders: dict  # FMI version -> binaries/<folder>
@@ -73,9 +79,9 @@ class Platform:
 
 
 PLATFORMS = {
-    "linux64": Platform("linux64", "gcc", ("-ldl",), {2: "linux64", 3: "x86_64-linux"}, ".so", "master"),
-    "win64": Platform("win64", "x86_64-w64-mingw32-gcc", (), {2: "win64", 3: "x86_64-windows"}, ".dll", "master.exe"),
-    "aarch64-linux": Platform("aarch64-linux", "aarch64-linux-gnu-gcc", ("-ldl",),
+    "linux64": Platform("gcc", ("-ldl",), {2: "linux64", 3: "x86_64-linux"}, ".so", "master"),
+    "win64": Platform("x86_64-w64-mingw32-gcc", (), {2: "win64", 3: "x86_64-windows"}, ".dll", "master.exe"),
+    "aarch64-linux": Platform("aarch64-linux-gnu-gcc", ("-ldl",),
                               {2: "aarch64-linux", 3: "aarch64-linux"}, ".so", "master"),
 }
 PLATFORMS["linux64-no-fma"] = PLATFORMS["linux64"]
