@@ -238,7 +238,7 @@ impl JointState {
         0.5 * p.j_l * self.dq_l * self.dq_l
             + 0.5 * p.j_m * self.dq_m * self.dq_m
             + 0.5 * p.k_s * defl * defl
-            + p.mgl * (1.0 - self.q_l.cos())
+            + p.mgl * (1.0 - libm::cos(self.q_l))
     }
 }
 
@@ -247,7 +247,7 @@ pub fn rhs(p: &JointParams, x: &JointState, current: f64) -> JointState {
     let defl = x.q_m - x.q_l;
     JointState {
         q_l: x.dq_l,
-        dq_l: (-p.d_l * x.dq_l + p.k_s * defl - p.mgl * x.q_l.sin()) / p.j_l,
+        dq_l: (-p.d_l * x.dq_l + p.k_s * defl - p.mgl * libm::sin(x.q_l)) / p.j_l,
         q_m: x.dq_m,
         dq_m: (-p.d_m * x.dq_m - p.k_s * defl + p.k_t * current) / p.j_m,
     }
@@ -271,7 +271,7 @@ pub struct LinkDerivatives {
 /// y'''' = (-D_l y''' + K_s (q_m'' - y'') - MgL (cos(q_l) y'' - sin(q_l) q_l'^2)) / J_l
 /// ```
 pub fn link_derivatives(p: &JointParams, x: &JointState, current: f64) -> LinkDerivatives {
-    let (s, c) = x.q_l.sin_cos();
+    let (s, c) = (libm::sin(x.q_l), libm::cos(x.q_l));
     let defl = x.q_m - x.q_l;
     let a_l = (-p.d_l * x.dq_l + p.k_s * defl - p.mgl * s) / p.j_l;
     let a_m = (-p.d_m * x.dq_m - p.k_s * defl + p.k_t * current) / p.j_m;
@@ -653,7 +653,7 @@ impl Propagator {
 fn node_sin(x: f64) -> f64 {
     #[cfg(test)]
     tests::SIN_CALLS.with(|c| c.set(c.get() + 1));
-    x.sin()
+    libm::sin(x)
 }
 
 /// The last `sin` the integrator evaluated, by the exact bits of its argument: a
@@ -740,7 +740,7 @@ mod tests {
         let mut calls = 0;
         let mut sin = |x: f64| {
             calls += 1;
-            x.sin()
+            libm::sin(x)
         };
         if p.lg != 0.0 {
             let acc = rhs(&p.params, state, current).dq_l;

@@ -478,6 +478,16 @@ pub fn lstsq(b: &Mat, r: &Mat, scale: f64) -> Option<(Mat, f64)> {
     Some((x, res))
 }
 
+/// `exp(z)` of a complex number, the map `z = exp(s T_s)` of a continuous pole to a
+/// discrete one: `e^re (cos im + i sin im)`, as `num_complex` computes it, but with the
+/// pure-Rust `libm` instead of the platform's `exp`, `sin` and `cos`, so that a design
+/// gives the same bits on every platform the FMU is built for (glibc, msvcrt.dll and
+/// libSystem round some arguments differently).
+pub fn exp_complex(z: Complex<f64>) -> Complex<f64> {
+    let r = libm::exp(z.re);
+    Complex::new(r * libm::cos(z.im), r * libm::sin(z.im))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -448,7 +448,8 @@ pub fn design(spec: &DesignSpec) -> Result<Design, DesignError> {
             }
             Discretization::Discrete => {
                 let poles = continuous_poles.clone().unwrap_or_default();
-                let zs: Vec<Complex<f64>> = poles.iter().map(|s| (s * ts).exp()).collect();
+                let zs: Vec<Complex<f64>> =
+                    poles.iter().map(|s| linalg::exp_complex(s * ts)).collect();
                 let l = if p == 1 {
                     observer::place_observer(&phi, &aug.c, &zs).map_err(placement_error(r, dim))?
                 } else {
@@ -495,7 +496,8 @@ pub fn design(spec: &DesignSpec) -> Result<Design, DesignError> {
                 let achieved = linalg::eigenvalues(&f);
                 let (req, err) = match &continuous_poles {
                     Some(poles) => {
-                        let zs: Vec<Complex<f64>> = poles.iter().map(|s| (s * ts).exp()).collect();
+                        let zs: Vec<Complex<f64>> =
+                            poles.iter().map(|s| linalg::exp_complex(s * ts)).collect();
                         let err = checks::pole_error(&achieved, &zs);
                         if !(err <= 1e-6) {
                             return Err(DesignError::PolesNotAchieved {
