@@ -17,6 +17,8 @@ use crate::io::{JointIo, StopReport};
 use crate::out;
 use crate::reference::Reference;
 use crate::runloop::{self, LoopConfig, Stop};
+use crate::scope::LiveScope;
+use crate::scope::hook::ScopeHook;
 use crate::{logging, rt};
 
 /// Exit code: bad usage or configuration.
@@ -59,6 +61,9 @@ pub enum Command {
     /// output at 0 V, and show each encoder live (counts, rad) and the link angle y as
     /// the controller would see it; turn the link by hand. Stops like a run.
     Check(Box<CheckArgs>),
+    /// Serve a recorded run (a run's CSV log) in the live scope's page, zoomable over
+    /// the whole run (see runner/README.md, "Live scope and tuning"); until Ctrl-C.
+    Scope(ScopeArgs),
     /// Batch co-simulation of the controller FMU against a plant FMU, both loaded
     /// natively: one JSON spec per line on stdin, one JSON result per line on stdout
     /// (see runner/README.md, "Batch co-simulation").
@@ -75,6 +80,16 @@ pub struct CosimArgs {
     /// `reason` of a refused or failed co-simulation).
     #[arg(long, short)]
     pub verbose: bool,
+}
+
+/// `flexjoint-run scope LOG.csv [--listen ADDR:PORT]`.
+#[derive(Debug, Args)]
+pub struct ScopeArgs {
+    /// The CSV log of a run (its tuning log LOG.tune.csv is read too, if there is one).
+    pub log: PathBuf,
+    /// Listen on this address (another than the loopback only with a warning).
+    #[arg(long, value_name = "ADDR:PORT", default_value = crate::scope::DEFAULT_LISTEN)]
+    pub listen: String,
 }
 
 /// `flexjoint-run check [RUN OPTIONS]`: the run's I/O options (the FMU is not loaded).
@@ -203,6 +218,17 @@ pub struct RunArgs {
     /// Print the FMU's info messages (the controller design report).
     #[arg(long, short)]
     pub verbose: bool,
+    /// Serve the live scope during the run: the signals, the timing and the run's state
+    /// in the browser, tuning (--tune) and a stop button, at the URL printed at start (its
+    /// token is the access key). Listens on 127.0.0.1:8765 unless an address is named
+    /// (another than the loopback only with a warning; port 0: any free port).
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = crate::scope::DEFAULT_LISTEN)]
+    pub scope: Option<String>,
+    /// With --scope: let the page set this tunable FMU parameter within LO..HI
+    /// (repeatable), e.g. --tune k=1..50 --tune u_max=0..0.94; current limits (u_min,
+    /// u_max) never beyond --max-current. Without --tune nothing is tunable.
+    #[arg(long, value_name = "NAME=LO..HI", requires = "scope")]
+    pub tune: Vec<String>,
 
     // ---- emulated backend
     /// Emulated and FMU backends: run as an offline simulation, as fast as possible.
@@ -430,6 +456,7 @@ pub fn main() -> ExitCode {
                 })
         }
         Some(Command::Check(c)) => check(&c),
+        Some(Command::Scope(s)) => replay(&s),
         Some(Command::Cosim(c)) => cosim(&c),
         None => run(&cli.run),
     };
@@ -800,6 +827,10 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     let mut io = build_io(a)?;
     let status = !a.quiet && rt::is_tty(2);
     let (mut sink, writer) = logging::start(&a.log, fmu.output_names(), status).map_err(config)?;
+    let mut scope = match &a.scope {
+        Some(listen) => Some(start_scope(a, listen, period, &mut fmu)?),
+        None => None,
+    };
     // offline: every requested row is written (the loop waits for the writer)
     sink.set_blocking(a.fast);
 
@@ -847,8 +878,9 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     let (stop, summary) = match io.start() {
         Err(e) => (Err(format!("starting {}: {e}", io.name())), None),
         Ok(()) => {
+            let hook = scope.as_mut().map(|(h, _)| h as &mut dyn runloop::PeriodHook);
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                runloop::run(&loop_cfg, &mut fmu, io.as_mut(), &mut sink)
+                runloop::run_with(&loop_cfg, &mut fmu, io.as_mut(), &mut sink, hook)
             }));
             match r {
                 Ok((stop, sum)) => (Ok(stop), Some(sum)),
@@ -865,10 +897,15 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     let stop_text = match &stop {
         Ok(Stop::Completed) => "completed".to_string(),
         Ok(Stop::Signal(s)) => format!("{} (signal {s})", rt::signal_name(*s)),
+        Ok(Stop::Button) => "stop button (scope page)".to_string(),
         Ok(Stop::Trip(r)) => format!("SAFETY TRIP: {r}"),
         Err(e) => format!("error: {e}"),
     };
-    sink.finish(&footer(&stop_text, &rep));
+    let footer_text = footer(&stop_text, &rep);
+    if let Some((_, live)) = scope {
+        live.finish(&footer_text);
+    }
+    sink.finish(&footer_text);
     let log_path = writer.path().to_path_buf();
     let rows = writer.finish();
 
@@ -888,6 +925,7 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
             match s {
                 Stop::Completed => "completed".to_string(),
                 Stop::Signal(sig) => rt::signal_name(*sig),
+                Stop::Button => "stop button (scope page)".to_string(),
                 Stop::Trip(_) => unreachable!(),
             }
         ));
@@ -915,9 +953,67 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     Ok(stop.exit_code())
 }
 
+/// `--scope`: the tunables checked against the FMU and `--max-current`, the server
+/// started and its URL printed.
+fn start_scope(
+    a: &RunArgs,
+    listen: &str,
+    period: f64,
+    fmu: &mut ControllerFmu,
+) -> Result<(ScopeHook, LiveScope), Failure> {
+    if a.fast {
+        return Err(config(
+            "--scope is for real-time runs (an offline --fast run ends before a page could draw it; replay its log with `flexjoint-run scope LOG.csv`)",
+        ));
+    }
+    let (addr, warning) = crate::scope::parse_listen(listen).map_err(config)?;
+    if let Some(w) = warning {
+        out::err(format_args!("flexjoint-run: {w}"));
+    }
+    let tunables = crate::scope::tune::tunables(&a.tune, fmu, a.max_current).map_err(config)?;
+    let mut limit = |n: &str| fmu.get_real_by_name(n).unwrap_or(f64::NAN);
+    let u_limits = (limit("u_min"), limit("u_max"));
+    let opts = crate::scope::LiveOptions {
+        listen: addr,
+        period,
+        outputs: fmu.output_names().to_vec(),
+        tunables,
+        u_limits,
+    };
+    let tune_log = crate::scope::collector::tune_log_path(&a.log);
+    let (hook, live) = crate::scope::start_live(opts, &tune_log, Default::default()).map_err(config)?;
+    out::err(format_args!("flexjoint-run: scope at {}", live.url()));
+    Ok((hook, live))
+}
+
+/// `flexjoint-run scope LOG.csv`: serve the recorded run until a stop signal.
+fn replay(s: &ScopeArgs) -> Result<u8, Failure> {
+    let (addr, warning) = crate::scope::parse_listen(&s.listen).map_err(config)?;
+    if let Some(w) = warning {
+        out::err(format_args!("flexjoint-run: {w}"));
+    }
+    rt::install_signal_handlers().map_err(other)?;
+    let (server, rows) = crate::scope::serve_replay(&s.log, addr).map_err(config)?;
+    out::err(format_args!(
+        "flexjoint-run: replay of {} ({rows} rows) at {} (until Ctrl-C)",
+        s.log.display(),
+        server.url()
+    ));
+    while rt::stop_signal() == 0 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    server.shutdown();
+    Ok(0)
+}
+
 /// `flexjoint-run check`.
 fn check(c: &CheckArgs) -> Result<u8, Failure> {
     let a = &c.run;
+    if a.scope.is_some() {
+        return Err(config(
+            "--scope is for a run; the wiring check prints its readout on the terminal",
+        ));
+    }
     if !(c.rate.is_finite() && c.rate > 0.0) {
         return Err(config(format!("--rate must be > 0, got {}", c.rate)));
     }
@@ -976,5 +1072,7 @@ fn check(c: &CheckArgs) -> Result<u8, Failure> {
             out::err(format_args!("flexjoint-run: safety trip: {r}"));
             Ok(EXIT_TRIP)
         }
+        // the check has no scope (refused above)
+        Ok(Stop::Button) => Ok(Stop::Button.exit_code()),
     }
 }

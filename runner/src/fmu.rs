@@ -19,7 +19,7 @@ use std::path::{Component, Path};
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
-use fmi::fmi2::schema::{Causality, ScalarVariableElement};
+use fmi::fmi2::schema::{Causality, ScalarVariableElement, Variability};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::{Fmi3Error, Fmi3Res};
@@ -143,6 +143,8 @@ pub struct VarInfo {
     /// Number of values: 1 for a scalar, the product of the dimensions of an FMI 3
     /// array variable.
     pub len: usize,
+    /// `variability="tunable"`: may be set during the run (the live scope's tuning).
+    pub tunable: bool,
 }
 
 /// Status of an FMU call: `Ok` only for `fmi2OK` (a warning counts as a failure).
@@ -298,6 +300,7 @@ impl ControllerFmu {
                     causality: v.causality.clone(),
                     real,
                     len: 1,
+                    tunable: v.variability == Some(Variability::Tunable),
                 })
             })
             .collect();
@@ -382,6 +385,7 @@ impl ControllerFmu {
                 causality,
                 real,
                 len: 1,
+                tunable: v.variability() == fmi::fmi3::schema::Variability::Tunable,
             });
         }
         // array sizes (fixed dimensions only)
@@ -549,6 +553,20 @@ impl ControllerFmu {
                     fmi::fmi3::GetSet::set_int32(inst.as_mut(), &[v.vr], &[x]),
                 ),
             }
+        }
+    }
+
+    /// Set one scalar Real (FMI 3.0: Float64) tunable parameter by value reference,
+    /// during the run (`fmi2SetReal` / `fmi3SetFloat64`). Allocation-free unless the
+    /// FMU refuses the value (then the reason is formatted; the FMU leaves its state
+    /// untouched, see the top-level README, "Tuning during a run").
+    pub fn set_tunable(&mut self, vr: u32, x: f64) -> Result<(), String> {
+        match &mut self.inst {
+            Inst::V2 { inst, .. } => strict("fmi2SetReal", inst.set_real(&[vr], &[x])),
+            Inst::V3 { inst, .. } => strict3(
+                "fmi3SetFloat64",
+                fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]),
+            ),
         }
     }
 

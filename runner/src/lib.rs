@@ -13,6 +13,8 @@
 //! - [`io`]: the one I/O trait and its backends;
 //! - [`rt`]: clocks, absolute-deadline sleeping, memory locking, scheduling, signals;
 //! - [`runloop`]: the loop, the safety stops and the summary;
+//! - [`scope`]: the live scope and online tuning in the browser (`--scope`), and the
+//!   replay of a run's log (`flexjoint-run scope LOG.csv`);
 //! - [`logging`]: the CSV log (written by a non-real-time thread) and the live status line;
 //! - [`reference`](mod@reference): reference signals;
 //! - [`plot`]: `flexjoint-run plot`;
@@ -34,5 +36,6 @@ pub mod raw;
 pub mod reference;
 pub mod rt;
 pub mod runloop;
+pub mod scope;
 pub mod slave;
 pub mod slave3;

@@ -39,6 +39,10 @@
 //! SIGTERM, SIGHUP, SIGQUIT) stops the loop within one period. The caller then stops
 //! the I/O (output 0, watchdog stopped, card closed; see [`crate::io::JointIo::stop`])
 //! on every path.
+//!
+//! A [`PeriodHook`] (the live scope, [`crate::scope`]) is called before each period's
+//! deadline (queued parameter changes, effective from that sample) and after its work
+//! (the record published); its stop button stops the loop as SIGINT does.
 
 use crate::fmu::ControllerFmu;
 use crate::io::JointIo;
@@ -55,6 +59,9 @@ pub enum Stop {
     Signal(i32),
     /// A safety trip, with the reason.
     Trip(String),
+    /// The stop button of the live scope ([`PeriodHook::stop_requested`]): the same
+    /// stop as SIGINT (exit code 130).
+    Button,
 }
 
 impl Stop {
@@ -65,7 +72,31 @@ impl Stop {
             Stop::Completed => 0,
             Stop::Trip(_) => 3,
             Stop::Signal(s) => (128 + s) as u8,
+            Stop::Button => 128 + 2,
         }
+    }
+}
+
+/// What the loop calls at every period boundary besides its own work: the live scope
+/// ([`crate::scope`]). Every method runs on the real-time thread and must neither
+/// block, lock nor allocate.
+pub trait PeriodHook {
+    /// Before period `k`'s deadline (the loop is idle until then): apply the parameter
+    /// changes queued since the last period, effective from sample `k` on.
+    fn before_period(&mut self, k: u64, fmu: &mut ControllerFmu);
+    /// After period `k`'s work: its record and the statistics so far.
+    fn after_period(&mut self, rec: &Record, sum: &Summary);
+    /// The operator asked to stop (the scope's stop button): the loop stops within one
+    /// period, as on SIGINT.
+    fn stop_requested(&self) -> bool;
+}
+
+/// The first stop request: a stop signal, else the hook's stop button.
+fn stop_request(hook: &Option<&mut dyn PeriodHook>) -> Option<Stop> {
+    match rt::stop_signal() {
+        0 if hook.as_ref().is_some_and(|h| h.stop_requested()) => Some(Stop::Button),
+        0 => None,
+        sig => Some(Stop::Signal(sig)),
     }
 }
 
@@ -246,8 +277,19 @@ pub fn run(
     io: &mut dyn JointIo,
     log: &mut LogSink,
 ) -> (Stop, Summary) {
+    run_with(cfg, fmu, io, log, None)
+}
+
+/// [`run`] with a [`PeriodHook`] called at every period boundary (the live scope).
+pub fn run_with(
+    cfg: &LoopConfig,
+    fmu: &mut ControllerFmu,
+    io: &mut dyn JointIo,
+    log: &mut LogSink,
+    hook: Option<&mut dyn PeriodHook>,
+) -> (Stop, Summary) {
     let mut sum = Summary::new();
-    let stop = run_inner(cfg, fmu, io, log, &mut sum);
+    let stop = run_inner(cfg, fmu, io, log, &mut sum, hook);
     sum.dropped_rows = log.dropped();
     (stop, sum)
 }
@@ -258,6 +300,7 @@ fn run_inner(
     io: &mut dyn JointIo,
     log: &mut LogSink,
     sum: &mut Summary,
+    mut hook: Option<&mut dyn PeriodHook>,
 ) -> Stop {
     let h = cfg.period;
     let h_ns = (h * 1e9).round() as i64;
@@ -272,12 +315,14 @@ fn run_inner(
     // the sample index of the next period; the FMU's time is always k h here
     let mut k: u64 = 0;
     loop {
-        let sig = rt::stop_signal();
-        if sig != 0 {
-            return Stop::Signal(sig);
+        if let Some(stop) = stop_request(&hook) {
+            return stop;
         }
         if steps.is_some_and(|n| k >= n) {
             return Stop::Completed;
+        }
+        if let Some(h) = hook.as_mut() {
+            h.before_period(k, fmu);
         }
         let mut deadline = t0 + k as i64 * h_ns;
         let wake = if cfg.fast {
@@ -290,9 +335,8 @@ fn run_inner(
                     break now;
                 }
                 // woken early by a signal
-                let sig = rt::stop_signal();
-                if sig != 0 {
-                    return Stop::Signal(sig);
+                if let Some(stop) = stop_request(&hook) {
+                    return stop;
                 }
             }
         };
@@ -401,9 +445,8 @@ fn run_inner(
             }
             // each read again comes a period or more later: a stop signal still ends
             // the loop within one period of it
-            let sig = rt::stop_signal();
-            if sig != 0 {
-                return Stop::Signal(sig);
+            if let Some(stop) = stop_request(&hook) {
+                return stop;
             }
             start = end;
         };
@@ -502,6 +545,9 @@ fn run_inner(
         rec.stop = u8::from(trips);
         if trips || (cfg.log_every != 0 && k % cfg.log_every == 0) {
             log.push(rec);
+        }
+        if let Some(h) = hook.as_mut() {
+            h.after_period(&rec, sum);
         }
         if trips {
             return Stop::Trip(format!(
