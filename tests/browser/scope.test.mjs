@@ -108,7 +108,8 @@ async function main() {
     const page = ctx.pages()[0] || (await ctx.newPage());
     page.setDefaultTimeout(LIMIT);
     const external = [];
-    page.on('request', (r) => { if (!r.url().startsWith(base)) external.push(r.url()); });
+    const servers = [base];
+    page.on('request', (r) => { if (!servers.some((o) => r.url().startsWith(o + '/'))) external.push(r.url()); });
 
     // 1. no token, a wrong token
     let resp = await page.goto(base + '/');
@@ -194,6 +195,7 @@ async function main() {
 
     // 5. replay of the log
     const rep = await startRunner(['scope', log, '--listen', '127.0.0.1:0'], {});
+    servers.push(new URL(rep.url).origin);
     resp = await page.goto(rep.url);
     check(resp.status() === 200, 'replay: the page');
     await page.waitForFunction(() => window.scope.range && window.scope.range.samples > 0);

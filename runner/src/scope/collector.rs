@@ -299,7 +299,7 @@ fn run(
                 file,
                 "{},{},{},{},{},{},{}",
                 o.k,
-                o.k as f64 * period,
+                seconds(o.k, period),
                 ev["name"].as_str().unwrap_or(""),
                 o.request.value,
                 if o.result.is_ok() { "applied" } else { "refused" },
@@ -363,6 +363,12 @@ fn outcome(shared: &Shared, o: &TuneOutcome, period: f64) -> Value {
         info.events.pop_front();
     }
     ev
+}
+
+/// `k * period` in seconds without the rounding noise of the product (ns resolution).
+fn seconds(k: u64, period: f64) -> String {
+    let s = format!("{:.9}", k as f64 * period);
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// A reason as one CSV field (quoted, quotes doubled, one line).

@@ -33,6 +33,7 @@ const S = {
   dirty: true,
   lagged: 0,
   uLimits: [NaN, NaN],
+  outcomes: {},        // tuning outcomes by request id
 };
 window.scope = S; // for the browser tests
 
@@ -354,7 +355,9 @@ async function sendTune(name, value) {
   let body = null;
   try { body = await r.json(); } catch (e) { body = null; }
   if (r.status === 202) {
-    tuneStatus(`${name} = ${value}: queued (request ${body.id}), waiting for the loop`, { id: body.id, status: 'queued' }, false);
+    // the loop may have applied it (and the stream said so) before this answer came
+    if (S.outcomes[body.id]) showOutcome(S.outcomes[body.id]);
+    else tuneStatus(`${name} = ${value}: queued (request ${body.id}), waiting for the loop`, { id: body.id, status: 'queued' }, false);
   } else {
     const why = body && body.reason ? body.reason : `HTTP ${r.status}`;
     tuneStatus(`${name} = ${value}: REFUSED: ${why}`, { status: 'refused' }, true);
@@ -372,7 +375,16 @@ function addEvent(ev) {
   tb.insertBefore(tr, tb.firstChild);
 }
 
+function showOutcome(ev) {
+  if (ev.status === 'applied') {
+    tuneStatus(`${ev.name} = ${ev.value} applied from period ${ev.k} (t = ${fmt(ev.t)} s)`, ev, false);
+  } else {
+    tuneStatus(`${ev.name} = ${ev.value} REFUSED by the FMU at period ${ev.k}: ${ev.reason}; nothing changed`, ev, true);
+  }
+}
+
 function onTune(ev) {
+  S.outcomes[ev.id] = ev;
   addEvent(ev);
   for (const t of ev.tunables || []) {
     const now = $('now-' + t.name);
@@ -381,10 +393,8 @@ function onTune(ev) {
   if (ev.status === 'applied') {
     if (ev.name === 'u_min') S.uLimits[0] = ev.value;
     if (ev.name === 'u_max') S.uLimits[1] = ev.value;
-    tuneStatus(`${ev.name} = ${ev.value} applied from period ${ev.k} (t = ${fmt(ev.t)} s)`, ev, false);
-  } else {
-    tuneStatus(`${ev.name} = ${ev.value} REFUSED by the FMU at period ${ev.k}: ${ev.reason}; nothing changed`, ev, true);
   }
+  showOutcome(ev);
   S.dirty = true;
 }
 
