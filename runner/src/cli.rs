@@ -878,7 +878,9 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     let (stop, summary) = match io.start() {
         Err(e) => (Err(format!("starting {}: {e}", io.name())), None),
         Ok(()) => {
-            let hook = scope.as_mut().map(|(h, _)| h as &mut dyn runloop::PeriodHook);
+            let hook = scope
+                .as_mut()
+                .map(|(h, _)| h as &mut dyn runloop::PeriodHook);
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 runloop::run_with(&loop_cfg, &mut fmu, io.as_mut(), &mut sink, hook)
             }));
@@ -981,7 +983,8 @@ fn start_scope(
         u_limits,
     };
     let tune_log = crate::scope::collector::tune_log_path(&a.log);
-    let (hook, live) = crate::scope::start_live(opts, &tune_log, Default::default()).map_err(config)?;
+    let (hook, live) =
+        crate::scope::start_live(opts, &tune_log, Default::default()).map_err(config)?;
     out::err(format_args!("flexjoint-run: scope at {}", live.url()));
     Ok((hook, live))
 }

@@ -153,9 +153,7 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
         scope = Some((hook, live, tune_log));
     }
     io.start().unwrap();
-    let hook = scope
-        .as_mut()
-        .map(|(h, _, _)| h as &mut dyn PeriodHook);
+    let hook = scope.as_mut().map(|(h, _, _)| h as &mut dyn PeriodHook);
     let (n, (stop, _sum)) = count(|| runloop::run_with(&cfg, &mut fmu, &mut io, &mut sink, hook));
     assert_eq!(stop, Stop::Completed);
     let _ = io.stop();
@@ -178,7 +176,9 @@ fn the_loop_allocates_nothing_for_the_scope() {
     let (without, _) = run(300, false, &dir);
     let (with, log) = run(300, true, &dir);
     let (longer, log3) = run(900, true, &dir);
-    eprintln!("allocations on the loop's thread: {without} without the scope, {with} with it, {longer} with it over three times the periods");
+    eprintln!(
+        "allocations on the loop's thread: {without} without the scope, {with} with it, {longer} with it over three times the periods"
+    );
     assert_eq!(with, without, "the scope allocated on the loop's thread");
     assert_eq!(longer, with, "allocations grow with the periods");
     for l in [&log, &log3] {

@@ -229,11 +229,20 @@ impl Batch {
         // f64 `Value`; NaN as null
         let mut m: Vec<(&str, Vec<Option<f32>>)> = Vec::with_capacity(COLS.len());
         for (name, c) in COLS.iter().zip(&self.cols) {
-            m.push((name, c.iter().map(|x| x.is_finite().then_some(*x)).collect()));
+            m.push((
+                name,
+                c.iter().map(|x| x.is_finite().then_some(*x)).collect(),
+            ));
         }
-        let mut text = format!("{{\"k\":{}", serde_json::to_string(&self.k).unwrap_or_default());
+        let mut text = format!(
+            "{{\"k\":{}",
+            serde_json::to_string(&self.k).unwrap_or_default()
+        );
         for (name, v) in &m {
-            text += &format!(",\"{name}\":{}", serde_json::to_string(v).unwrap_or_default());
+            text += &format!(
+                ",\"{name}\":{}",
+                serde_json::to_string(v).unwrap_or_default()
+            );
         }
         text.push('}');
         let n = self.k.len() as u64;
@@ -302,9 +311,16 @@ fn run(
                 seconds(o.k, period),
                 ev["name"].as_str().unwrap_or(""),
                 o.request.value,
-                if o.result.is_ok() { "applied" } else { "refused" },
+                if o.result.is_ok() {
+                    "applied"
+                } else {
+                    "refused"
+                },
                 o.request.id,
-                o.result.as_ref().err().map_or(String::new(), |r| csv_text(r)),
+                o.result
+                    .as_ref()
+                    .err()
+                    .map_or(String::new(), |r| csv_text(r)),
             );
             let _ = file.flush();
             let _ = shared.events.send(("tune", ev.to_string().into()));
@@ -337,7 +353,10 @@ fn run(
 fn outcome(shared: &Shared, o: &TuneOutcome, period: f64) -> Value {
     let mut info = shared.info.lock().unwrap_or_else(|e| e.into_inner());
     let i = o.request.index;
-    let name = info.tunables.get(i).map_or(String::new(), |t| t.name.clone());
+    let name = info
+        .tunables
+        .get(i)
+        .map_or(String::new(), |t| t.name.clone());
     if o.result.is_ok() {
         if let Some(t) = info.tunables.get_mut(i) {
             t.value = o.request.value;

@@ -167,7 +167,12 @@ mod tests {
         let (_, w) = parse_listen("192.168.1.5:8765").unwrap();
         assert!(w.unwrap().contains("not on the loopback"));
         for bad in ["0.0.0.0:8765", "[::]:8765"] {
-            assert!(parse_listen(bad).unwrap_err().contains("name the one address"), "{bad}");
+            assert!(
+                parse_listen(bad)
+                    .unwrap_err()
+                    .contains("name the one address"),
+                "{bad}"
+            );
         }
         for bad in ["localhost:8765", "127.0.0.1", "8765", ""] {
             assert!(parse_listen(bad).is_err(), "{bad}");

@@ -49,11 +49,21 @@ impl Replay {
                 )
             })
         };
-        let (it, iy, iu, ium, iym) = (need("t")?, need("y")?, need("u")?, need("u_m")?, need("y_m")?);
+        let (it, iy, iu, ium, iym) = (
+            need("t")?,
+            need("y")?,
+            need("u")?,
+            need("u_m")?,
+            need("y_m")?,
+        );
         let opt = |n: &str| column(&header, n);
         let (ix, ie, isg) = (opt("x_hat[1]"), opt("e_hat[1]"), opt("sigma"));
-        let (ilate, iwork, iover, iskip) =
-            (opt("late_ns"), opt("work_ns"), opt("overruns"), opt("skipped"));
+        let (ilate, iwork, iover, iskip) = (
+            opt("late_ns"),
+            opt("work_ns"),
+            opt("overruns"),
+            opt("skipped"),
+        );
         let mut t = Vec::new();
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); SIGNALS.len()];
         let mut stop = None;
@@ -201,7 +211,13 @@ impl Replay {
         let nums = |v: &[f64]| -> Value {
             Value::Array(
                 v.iter()
-                    .map(|x| if x.is_finite() { json!(*x as f32) } else { Value::Null })
+                    .map(|x| {
+                        if x.is_finite() {
+                            json!(*x as f32)
+                        } else {
+                            Value::Null
+                        }
+                    })
                     .collect(),
             )
         };
@@ -251,7 +267,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("fjr-replay-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("run.csv");
-        let mut s = String::from("t,y,u,u_m,y_m,x_hat[1],sigma,late_ns,work_ns,overruns,skipped,stop\n");
+        let mut s =
+            String::from("t,y,u,u_m,y_m,x_hat[1],sigma,late_ns,work_ns,overruns,skipped,stop\n");
         for k in 0..1000 {
             // one spike at k = 501: a column of 100 samples must still show it
             let y = if k == 501 { 5.0 } else { 0.0 };
@@ -274,7 +291,10 @@ mod tests {
         assert_eq!(v["cols"]["e_hat"]["min"][0], Value::Null, "no e_hat column");
         let info = r.info_json();
         assert_eq!(info["mode"], "replay");
-        assert_eq!(info["run"]["stopped"], "completed; output zeroed (1 write(s))");
+        assert_eq!(
+            info["run"]["stopped"],
+            "completed; output zeroed (1 write(s))"
+        );
         assert_eq!(info["events"][0]["k"], 250);
         assert_eq!(info["events"][0]["status"], "applied");
         // zoomed in: only the columns around the spike

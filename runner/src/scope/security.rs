@@ -234,7 +234,10 @@ mod tests {
         assert!(!a.matches(b.as_str()));
         assert!(!a.matches(&a.as_str()[1..]));
         assert!(!a.matches(""));
-        assert!(!format!("{a:?}").contains(a.as_str()), "Debug leaks the token");
+        assert!(
+            !format!("{a:?}").contains(a.as_str()),
+            "Debug leaks the token"
+        );
     }
 
     #[test]
@@ -259,27 +262,59 @@ mod tests {
         let status = |r: &RequestParts| g.check(r).map_err(|e| e.status);
         // no token, a wrong one, two of them, a prefix of the right one
         assert_eq!(status(&get("")), Err(401));
-        assert_eq!(status(&RequestParts { query: None, ..get("") }), Err(401));
-        assert_eq!(status(&get("token=00112233445566778899aabbccddeeff")), Err(403));
+        assert_eq!(
+            status(&RequestParts {
+                query: None,
+                ..get("")
+            }),
+            Err(401)
+        );
+        assert_eq!(
+            status(&get("token=00112233445566778899aabbccddeeff")),
+            Err(403)
+        );
         assert_eq!(status(&get(&format!("{q}&{q}"))), Err(401));
         assert_eq!(status(&get(&format!("token={}", &t[..31]))), Err(403));
         // DNS rebinding: the right token under another name
-        for host in ["evil.example:8123", "localhost:8123", "127.0.0.1:8124", "127.0.0.1"] {
+        for host in [
+            "evil.example:8123",
+            "localhost:8123",
+            "127.0.0.1:8124",
+            "127.0.0.1",
+        ] {
             let r = RequestParts {
                 host: Some(host),
                 ..get(&q)
             };
             assert_eq!(status(&r), Err(421), "{host}");
         }
-        assert_eq!(status(&RequestParts { host: None, ..get(&q) }), Err(400));
+        assert_eq!(
+            status(&RequestParts {
+                host: None,
+                ..get(&q)
+            }),
+            Err(400)
+        );
         // a state-changing request without or with another Origin
         let post = RequestParts {
             method: "POST",
             ..get(&q)
         };
         assert_eq!(status(&post), Err(403));
-        for o in ["http://evil.example", "null", "http://127.0.0.1:8124", "https://127.0.0.1:8123"] {
-            assert_eq!(status(&RequestParts { origin: Some(o), ..post }), Err(403), "{o}");
+        for o in [
+            "http://evil.example",
+            "null",
+            "http://127.0.0.1:8124",
+            "https://127.0.0.1:8123",
+        ] {
+            assert_eq!(
+                status(&RequestParts {
+                    origin: Some(o),
+                    ..post
+                }),
+                Err(403),
+                "{o}"
+            );
         }
         // the stream: another Origin, or a cross-site fetch
         let stream = RequestParts {
@@ -288,7 +323,13 @@ mod tests {
         };
         assert_eq!(status(&stream), Ok(()));
         let evil = Some("http://evil.example");
-        assert_eq!(status(&RequestParts { origin: evil, ..stream }), Err(403));
+        assert_eq!(
+            status(&RequestParts {
+                origin: evil,
+                ..stream
+            }),
+            Err(403)
+        );
         for site in ["cross-site", "same-site", "none"] {
             let r = RequestParts {
                 fetch_site: Some(site),
@@ -298,10 +339,23 @@ mod tests {
         }
         // other methods (a CORS preflight included), an oversized target
         for m in ["OPTIONS", "PUT", "DELETE", "TRACE"] {
-            assert_eq!(status(&RequestParts { method: m, ..get(&q) }), Err(405), "{m}");
+            assert_eq!(
+                status(&RequestParts {
+                    method: m,
+                    ..get(&q)
+                }),
+                Err(405),
+                "{m}"
+            );
         }
         let long = "x".repeat(MAX_URI + 1);
-        assert_eq!(status(&RequestParts { uri: &long, ..get(&q) }), Err(414));
+        assert_eq!(
+            status(&RequestParts {
+                uri: &long,
+                ..get(&q)
+            }),
+            Err(414)
+        );
     }
 
     #[test]

@@ -256,7 +256,12 @@ async fn secure(State(app): State<Arc<App>>, req: Request, next: Next) -> Respon
 
 fn check(app: &App, req: &Request) -> Result<(), Response> {
     let h = req.headers();
-    let bad = |what: &str| text(400, format!("{what} header given more than once or not text"));
+    let bad = |what: &str| {
+        text(
+            400,
+            format!("{what} header given more than once or not text"),
+        )
+    };
     let host = one_header(h, header::HOST).map_err(|()| bad("Host"))?;
     let origin = one_header(h, header::ORIGIN).map_err(|()| bad("Origin"))?;
     let fetch_site = one_header(h, header::HeaderName::from_static("sec-fetch-site"))
@@ -286,11 +291,7 @@ async fn not_found() -> Response {
 
 async fn index(State(app): State<Arc<App>>) -> Response {
     let html = INDEX_HTML.replace("{{TOKEN}}", app.guard.token().as_str());
-    (
-        [(header::CONTENT_TYPE, "text/html; charset=utf-8")],
-        html,
-    )
-        .into_response()
+    ([(header::CONTENT_TYPE, "text/html; charset=utf-8")], html).into_response()
 }
 
 async fn app_js() -> Response {
@@ -302,7 +303,11 @@ async fn app_js() -> Response {
 }
 
 async fn style_css() -> Response {
-    ([(header::CONTENT_TYPE, "text/css; charset=utf-8")], STYLE_CSS).into_response()
+    (
+        [(header::CONTENT_TYPE, "text/css; charset=utf-8")],
+        STYLE_CSS,
+    )
+        .into_response()
 }
 
 async fn state(State(app): State<Arc<App>>) -> Response {
@@ -372,7 +377,10 @@ async fn stream(State(app): State<Arc<App>>) -> Response {
                 st.done = true;
                 st.slot.0.streams_ended.fetch_add(1, Ordering::SeqCst);
             }
-            return Some((Ok::<_, Infallible>(SseEvent::default().event(name).data(&*data)), st));
+            return Some((
+                Ok::<_, Infallible>(SseEvent::default().event(name).data(&*data)),
+                st,
+            ));
         }
         match st.rx.recv().await {
             Ok((name, data)) => {
@@ -383,9 +391,10 @@ async fn stream(State(app): State<Arc<App>>) -> Response {
                 Some((Ok(SseEvent::default().event(name).data(&*data)), st))
             }
             // a stream that fell behind: say how many events it lost, go on
-            Err(RecvError::Lagged(n)) => {
-                Some((Ok(SseEvent::default().event("lagged").data(n.to_string())), st))
-            }
+            Err(RecvError::Lagged(n)) => Some((
+                Ok(SseEvent::default().event("lagged").data(n.to_string())),
+                st,
+            )),
             Err(RecvError::Closed) => None,
         }
     });
@@ -614,16 +623,48 @@ mod tests {
         let get = |head: String| request(&f, &head, "").0;
         // no token, a wrong token, another Host, a cross-site fetch, OPTIONS (no CORS)
         assert_eq!(get(format!("GET / HTTP/1.1\r\nHost: {h}")), 401);
-        assert_eq!(get(format!("GET /api/state?token={} HTTP/1.1\r\nHost: {h}", "f".repeat(32))), 403);
-        assert_eq!(get(format!("GET /?token={t} HTTP/1.1\r\nHost: attacker.example:80")), 421);
-        assert_eq!(get(format!("GET /?token={t} HTTP/1.1\r\nHost: {h}\r\nHost: {h}")), 400);
+        assert_eq!(
+            get(format!(
+                "GET /api/state?token={} HTTP/1.1\r\nHost: {h}",
+                "f".repeat(32)
+            )),
+            403
+        );
+        assert_eq!(
+            get(format!(
+                "GET /?token={t} HTTP/1.1\r\nHost: attacker.example:80"
+            )),
+            421
+        );
+        assert_eq!(
+            get(format!(
+                "GET /?token={t} HTTP/1.1\r\nHost: {h}\r\nHost: {h}"
+            )),
+            400
+        );
         assert_eq!(get(format!("GET /?token={t} HTTP/1.1")), 400);
-        assert_eq!(get(format!("GET /api/state?token={t} HTTP/1.1\r\nHost: {h}\r\nSec-Fetch-Site: cross-site")), 403);
-        let (s, r) = request(&f, &format!("OPTIONS /api/tune?token={t} HTTP/1.1\r\nHost: {h}\r\nOrigin: http://evil.example\r\nAccess-Control-Request-Method: POST"), "");
+        assert_eq!(
+            get(format!(
+                "GET /api/state?token={t} HTTP/1.1\r\nHost: {h}\r\nSec-Fetch-Site: cross-site"
+            )),
+            403
+        );
+        let (s, r) = request(
+            &f,
+            &format!(
+                "OPTIONS /api/tune?token={t} HTTP/1.1\r\nHost: {h}\r\nOrigin: http://evil.example\r\nAccess-Control-Request-Method: POST"
+            ),
+            "",
+        );
         assert_eq!(s, 405);
         assert!(!r.to_ascii_lowercase().contains("access-control-"), "{r}");
         // the stream from another origin
-        assert_eq!(get(format!("GET /api/stream?token={t} HTTP/1.1\r\nHost: {h}\r\nOrigin: http://evil.example")), 403);
+        assert_eq!(
+            get(format!(
+                "GET /api/stream?token={t} HTTP/1.1\r\nHost: {h}\r\nOrigin: http://evil.example"
+            )),
+            403
+        );
         // state-changing requests without / with another Origin: nothing stopped
         for origin in ["", "\r\nOrigin: http://evil.example", "\r\nOrigin: null"] {
             let head = format!("POST /api/stop?token={t} HTTP/1.1\r\nHost: {h}{origin}");
@@ -631,21 +672,43 @@ mod tests {
         }
         assert!(!f.shared.stop.load(Ordering::SeqCst));
         // an oversized target, an oversized body, a malformed body
-        assert_eq!(get(format!("GET /?token={t}&x={} HTTP/1.1\r\nHost: {h}", "a".repeat(600))), 414);
-        let big = format!("{{\"name\":\"k\",\"value\":20,\"pad\":\"{}\"}}", "x".repeat(MAX_BODY));
+        assert_eq!(
+            get(format!(
+                "GET /?token={t}&x={} HTTP/1.1\r\nHost: {h}",
+                "a".repeat(600)
+            )),
+            414
+        );
+        let big = format!(
+            "{{\"name\":\"k\",\"value\":20,\"pad\":\"{}\"}}",
+            "x".repeat(MAX_BODY)
+        );
         assert_eq!(post(&f, "/api/tune", &big).0, 413);
         assert_eq!(post(&f, "/api/tune", "k=20").0, 400);
         assert_eq!(post(&f, "/api/tune", "{\"name\":\"k\"}").0, 400);
         // undeclared tunables, values out of the limits or not finite
-        let (s, r) = post(&f, "/api/tune", "{\"name\":\"observer_bandwidth\",\"value\":30}");
+        let (s, r) = post(
+            &f,
+            "/api/tune",
+            "{\"name\":\"observer_bandwidth\",\"value\":30}",
+        );
         assert_eq!(s, 403, "{r}");
-        assert_eq!(post(&f, "/api/tune", "{\"name\":\"k\",\"value\":50.5}").0, 422);
+        assert_eq!(
+            post(&f, "/api/tune", "{\"name\":\"k\",\"value\":50.5}").0,
+            422
+        );
         assert_eq!(post(&f, "/api/tune", "{\"name\":\"k\",\"value\":0}").0, 422);
-        assert_eq!(post(&f, "/api/tune", "{\"name\":\"k\",\"value\":1e999}").0, 400);
+        assert_eq!(
+            post(&f, "/api/tune", "{\"name\":\"k\",\"value\":1e999}").0,
+            400
+        );
         // nothing was queued by any of these
         assert_eq!(f.shared.next_id.load(Ordering::SeqCst), 1);
         // a live run has no replay range
-        assert_eq!(get(format!("GET /api/range?token={t} HTTP/1.1\r\nHost: {h}")), 404);
+        assert_eq!(
+            get(format!("GET /api/range?token={t} HTTP/1.1\r\nHost: {h}")),
+            404
+        );
         // the accepted ones: queued until the queue is full, then refused
         for i in 0..TUNE_QUEUE {
             let (s, r) = post(&f, "/api/tune", "{\"name\":\"k\",\"value\":20}");
@@ -659,7 +722,10 @@ mod tests {
         assert!(f.shared.stop.load(Ordering::SeqCst));
         // after the end of the run: no tuning
         f.shared.ended.store(true, Ordering::SeqCst);
-        assert_eq!(post(&f, "/api/tune", "{\"name\":\"k\",\"value\":20}").0, 409);
+        assert_eq!(
+            post(&f, "/api/tune", "{\"name\":\"k\",\"value\":20}").0,
+            409
+        );
     }
 
     #[test]
@@ -672,7 +738,10 @@ mod tests {
                 ..Limits::default()
             },
         );
-        let head = format!("GET /api/state?token={} HTTP/1.1\r\nHost: {}", f.token, f.host);
+        let head = format!(
+            "GET /api/state?token={} HTTP/1.1\r\nHost: {}",
+            f.token, f.host
+        );
         let codes: Vec<u16> = (0..7).map(|_| request(&f, &head, "").0).collect();
         assert_eq!(codes, [200, 200, 200, 200, 200, 429, 429]);
         let g = fixture(

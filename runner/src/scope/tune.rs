@@ -134,7 +134,9 @@ fn check_var<'a>(name: &str, vars: &'a [VarInfo]) -> Result<&'a VarInfo, String>
         ));
     }
     if !(v.real && v.len == 1) {
-        return Err(format!("--tune {name}: only scalar Real parameters can be tuned"));
+        return Err(format!(
+            "--tune {name}: only scalar Real parameters can be tuned"
+        ));
     }
     Ok(v)
 }
@@ -162,9 +164,17 @@ mod tests {
     #[test]
     fn spec_syntax() {
         assert_eq!(parse_one("k=1..50"), Ok(("k".into(), 1.0, 50.0)));
-        assert_eq!(parse_one(" u_max = 0 .. 0.94"), Ok(("u_max".into(), 0.0, 0.94)));
-        assert_eq!(parse_one("u_min=-0.9..-0.1"), Ok(("u_min".into(), -0.9, -0.1)));
-        for bad in ["k", "k=1", "k=1..", "k=a..2", "k=2..1", "k=1..inf", "k=NaN..1"] {
+        assert_eq!(
+            parse_one(" u_max = 0 .. 0.94"),
+            Ok(("u_max".into(), 0.0, 0.94))
+        );
+        assert_eq!(
+            parse_one("u_min=-0.9..-0.1"),
+            Ok(("u_min".into(), -0.9, -0.1))
+        );
+        for bad in [
+            "k", "k=1", "k=1..", "k=a..2", "k=2..1", "k=1..inf", "k=NaN..1",
+        ] {
             assert!(parse_one(bad).is_err(), "{bad}");
         }
     }
@@ -189,9 +199,16 @@ mod tests {
         ];
         assert!(check_var("k", &vars).is_ok());
         let e = check_var("observer_bandwidth", &vars).unwrap_err();
-        assert!(e.contains("not a tunable parameter") && e.contains(": k"), "{e}");
+        assert!(
+            e.contains("not a tunable parameter") && e.contains(": k"),
+            "{e}"
+        );
         assert!(check_var("y", &vars).is_err());
-        assert!(check_var("nope", &vars).unwrap_err().contains("no variable"));
+        assert!(
+            check_var("nope", &vars)
+                .unwrap_err()
+                .contains("no variable")
+        );
     }
 
     #[test]
@@ -210,7 +227,13 @@ mod tests {
             check_request(&t, "k", 50.5),
             Err(TuneRefusal::OutOfRange { lo: 1.0, hi: 50.0 })
         );
-        assert_eq!(check_request(&t, "k", f64::NAN), Err(TuneRefusal::NotFinite));
-        assert_eq!(check_request(&t, "u_max", 0.5), Err(TuneRefusal::NotTunable));
+        assert_eq!(
+            check_request(&t, "k", f64::NAN),
+            Err(TuneRefusal::NotFinite)
+        );
+        assert_eq!(
+            check_request(&t, "u_max", 0.5),
+            Err(TuneRefusal::NotTunable)
+        );
     }
 }
