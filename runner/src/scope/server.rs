@@ -222,7 +222,7 @@ fn json_response(status: StatusCode, v: &Value) -> Response {
 }
 
 /// One header's value as text; `Err` if it is there more than once or not UTF-8.
-fn one_header<'a>(h: &'a HeaderMap, name: header::HeaderName) -> Result<Option<&'a str>, ()> {
+fn one_header(h: &HeaderMap, name: header::HeaderName) -> Result<Option<&str>, ()> {
     let mut it = h.get_all(name).iter();
     match (it.next(), it.next()) {
         (None, _) => Ok(None),
