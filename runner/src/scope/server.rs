@@ -3,7 +3,7 @@
 //! binary), the state, the live stream (server-sent events), tuning and the stop
 //! button (live runs), the min/max ranges of a recorded run (replay).
 //!
-//! Every request goes through [`secure`] first: the checks of
+//! Every request goes through `secure` first: the checks of
 //! [`super::security::Guard`] (token, `Host`, `Origin`), then the rate limit. No CORS
 //! header is ever sent; the page may not be framed; nothing is cached.
 
