@@ -843,26 +843,44 @@ unsafe fn resources_seen(res: &str) -> String {
 fn plain_absolute_path_is_a_resource_location() {
     unsafe {
         // a plain path is taken literally (no percent decoding), a file: URI is decoded
-        assert_eq!(
-            resources_seen("/opt/my fmu/resources"),
-            "/opt/my fmu/resources"
-        );
-        assert_eq!(resources_seen("/tmp/a%20b/"), "/tmp/a%20b/");
-        assert_eq!(resources_seen("file:///tmp/a%20b/"), "/tmp/a b/");
-        assert_eq!(resources_seen("file:/tmp/x"), "/tmp/x");
+        #[cfg(not(windows))]
+        {
+            assert_eq!(
+                resources_seen("/opt/my fmu/resources"),
+                "/opt/my fmu/resources"
+            );
+            assert_eq!(resources_seen("/tmp/a%20b/"), "/tmp/a%20b/");
+            assert_eq!(resources_seen("file:///tmp/a%20b/"), "/tmp/a b/");
+            assert_eq!(resources_seen("file:/tmp/x"), "/tmp/x");
+        }
+        // on Windows an absolute path has a drive; file:///C:/... names it
+        #[cfg(windows)]
+        {
+            assert_eq!(
+                resources_seen(r"C:\opt\my fmu\resources"),
+                r"C:\opt\my fmu\resources"
+            );
+            assert_eq!(resources_seen(r"C:\tmp\a%20b\"), r"C:\tmp\a%20b\");
+            assert_eq!(resources_seen("file:///C:/tmp/a%20b/"), "C:/tmp/a b/");
+            assert_eq!(resources_seen("file:/C:/x"), "C:/x");
+        }
     }
 }
 
 #[test]
 fn unusable_resource_location_is_refused_and_named() {
-    for res in [
+    let mut refused = vec![
         "http://example.com/x",
         "relative/resources",
         "",
-        "file://server/share",
         "file:///bad%zz",
         "file:relative",
-    ] {
+    ];
+    // a host names a UNC share on Windows (\\server\share), nothing elsewhere
+    if cfg!(not(windows)) {
+        refused.push("file://server/share");
+    }
+    for res in refused {
         let sink = Sink::default();
         let c = unsafe { inst(&callbacks(&sink), Some(res), 0) };
         assert!(c.is_null(), "{res:?} was accepted");
@@ -896,11 +914,17 @@ fn unusable_resource_location_is_refused_and_named() {
 
 #[test]
 fn model_failure_names_the_resource_location() {
+    // an absolute path on this platform
+    let fail = if cfg!(windows) {
+        r"C:\tmp\fail"
+    } else {
+        "/tmp/fail"
+    };
     let sink = Sink::default();
-    assert!(unsafe { inst(&callbacks(&sink), Some("/tmp/fail"), 0) }.is_null());
+    assert!(unsafe { inst(&callbacks(&sink), Some(fail), 0) }.is_null());
     assert!(sink.has("requested a failure"), "{:?}", sink.messages());
     assert!(
-        sink.has("fmuResourceLocation '/tmp/fail'"),
+        sink.has(&format!("fmuResourceLocation '{fail}'")),
         "{:?}",
         sink.messages()
     );

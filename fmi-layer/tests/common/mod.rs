@@ -175,12 +175,12 @@ impl Model for Toy {
     const MODEL_IDENTIFIER: &'static str = "Toy";
 
     fn instantiate(resources: Option<&Path>, log: &dyn Log) -> Result<Self, String> {
+        if resources.and_then(Path::file_name) == Some("fail".as_ref()) {
+            return Err("resources folder 'fail' requested a failure".into());
+        }
         let resources = resources
             .map(|p| p.display().to_string())
             .unwrap_or_default();
-        if resources.ends_with("/fail") {
-            return Err("resources folder 'fail' requested a failure".into());
-        }
         log.info("logEvents", "instantiated");
         Ok(Toy {
             desc: std::sync::Arc::new(description()),
