@@ -14,15 +14,20 @@ shuffled rounds, so every kind comes up equally often) at a random period:
   nan                     the FMU's u replaced by NaN at sample N
 
 Checked for every run, from the mock's final hardware state (MOCK_HIL_STATE), its call
-record (MOCK_HIL_RECORD), the CSV log and the exit code:
+record (MOCK_HIL_RECORD), the CSV log, its summary file (LOG.summary.json, whose `stop`
+record says how the run stopped) and the exit code:
 
   safe       the output zeroed by a successful write (last analog value 0 V, card closed),
              or the watchdog still armed (or expired) with a 0 V expiration state;
              a run that is neither is "energized and unguarded";
-  log        the log ends with its `# stop:` line, and a safety trip's last row is the
-             tripping period (column stop = 1);
+  log        the CSV holds the header and numeric rows only, as many as the summary
+             file counts; a safety trip's last row is the tripping period (column
+             stop = 1) and the stop record names it (`period`);
+  record     the stop record's `outcome` (zeroed, watchdog_armed, watchdog_expired,
+             unguarded) is what the card's final state shows;
   exit code  the documented one for how the run stopped (runner/README.md): 0 completed,
-             3 safety trip or output not zeroed, 128 + signal number;
+             3 safety trip or output not zeroed, 128 + signal number; and the one the
+             stop record names;
   fault      the stop matches the fault (e.g. a read error trips with the injected
              failure, zero_always leaves the watchdog armed, SIGHUP exits 129).
 
@@ -34,6 +39,7 @@ Only the Python standard library is used.
 
 import argparse
 import concurrent.futures as cf
+import json
 import os
 import random
 import shutil
@@ -121,20 +127,41 @@ def plan(rng, kind):
     return n, args, env, action
 
 
-def documented_code(foot):
-    """The exit code runner/README.md documents for the stop the log's footer names."""
-    if "output NOT zeroed" in foot:
+def documented_code(stop):
+    """The exit code runner/README.md documents for the stop the stop record names."""
+    if not stop:
+        return None
+    if not stop["output_zeroed"]:
         return 3
-    for name, sig in SIGNALS.items():
-        if foot.startswith(f"# stop: {name.upper()} "):
-            return 128 + int(sig)
-    if foot.startswith("# stop: SAFETY TRIP"):
+    kind = stop["kind"]
+    if kind == "signal":
+        return 128 + stop["signal"]
+    if kind == "trip":
         return 3
-    if foot.startswith("# stop: completed"):
-        return 0
-    if foot.startswith("# stop: error"):
+    if kind == "completed":
+        return 0 if not stop["stop_errors"] else 1
+    if kind == "error":
         return 1
     return None
+
+
+def summary_file(log):
+    """The run's summary file beside the log (LOG.summary.json), or None."""
+    try:
+        return json.loads(log.with_suffix(".summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def numeric_rows(lines):
+    """The CSV's data rows as floats; None if a line is not all numbers."""
+    rows = []
+    for line in lines:
+        try:
+            rows.append([float(v) for v in line.split(",")])
+        except ValueError:
+            return None
+    return rows
 
 
 def one_run(i, kind, seed, opts):
@@ -184,21 +211,33 @@ def one_run(i, kind, seed, opts):
     unsafe = not (zeroed or guarded)
     if unsafe:
         problems.append(f"energized and unguarded: {st}")
-    # the log, with its stop line and the tripping period
+    # the log: plain CSV, its stop record beside it, a trip's tripping period last
     try:
         lines = log.read_text().splitlines()
     except OSError:
         lines = []
-    foot = lines[-1] if lines and lines[-1].startswith("# stop: ") else ""
-    if not foot:
-        problems.append("no `# stop:` line at the end of the log")
-    if foot.startswith("# stop: SAFETY TRIP"):
-        header = lines[0].split(",") if lines else []
-        rows = [l for l in lines[1:] if not l.startswith("#")]
-        if "stop" not in header or not rows or rows[-1].split(",")[header.index("stop")] != "1":
+    header = lines[0].split(",") if lines else []
+    rows = numeric_rows(lines[1:])
+    summary = summary_file(log)
+    stop = summary["stop"] if summary else None
+    foot = stop["text"] if stop else ""  # the stop in one line, e.g. "completed; output zeroed (1 write(s))"
+    if rows is None or any(len(r) != len(header) for r in rows):
+        problems.append("a CSV row that is not all numbers, one per column")
+    if not stop:
+        problems.append(f"no summary file {log.with_suffix('.summary.json').name} beside the log")
+    elif rows is not None and summary["rows"] != len(rows):
+        problems.append(f"the summary file counts {summary['rows']} rows, the CSV has {len(rows)}")
+    if stop and stop["kind"] == "trip":
+        if ("stop" not in header or not rows or rows[-1][header.index("stop")] != 1
+                or rows[-1][header.index("t")] != stop["period"] * 1e-3):  # t = k h, as the runner computes it
             problems.append("the tripping period is not the log's last row")
-    doc = documented_code(foot)
-    if doc is None or code != doc:
+    # what the stop record says holds the output at 0 is what the card shows
+    if stop and ((stop["outcome"] == "zeroed") != zeroed
+                 or (stop["outcome"] in ("watchdog_armed", "watchdog_expired") and not guarded)
+                 or stop["outcome"] == "unguarded"):
+        problems.append(f"the stop record's outcome {stop['outcome']!r} is not the card's state {st}")
+    doc = documented_code(stop)
+    if doc is None or code != doc or stop["exit_code"] != code:
         problems.append(f"exit code {code}, documented {doc} for {foot!r}")
     # the stop matches the fault
     expired = any(c[0] == "watchdog_expired" for c in calls) or st.get("watchdog") == "expired"
@@ -208,6 +247,7 @@ def one_run(i, kind, seed, opts):
         "reload": lambda: "SAFETY TRIP: I/O error" in foot and "hil_watchdog_reload" in foot,
         "zero_once": lambda: "completed; output zeroed (2 write(s))" in foot,
         "zero_always": lambda: "watchdog left armed" in foot and code == 3
+        and stop["outcome"] == "watchdog_armed" and stop["zero_writes"] == ZERO_WRITE_ATTEMPTS
         and st.get("watchdog") == "armed" and st.get("open") == "1",
         # a stall of up to --max-skip 2 periods is skipped, a longer one trips (and one
         # longer than the 0.1 s watchdog timeout expires the watchdog)
@@ -220,12 +260,13 @@ def one_run(i, kind, seed, opts):
     }
     for name, sig in SIGNALS.items():
         expect[name] = (lambda sig=sig, name=name:
-                        foot.startswith(f"# stop: {name.upper()} (signal {int(sig)})")
+                        foot.startswith(f"{name.upper()} (signal {int(sig)})")
+                        and stop["kind"] == "signal" and stop["signal"] == int(sig)
                         and code == 128 + int(sig))
     # a stall of the shared machine itself (> --max-skip periods) is a legitimate safety
     # trip in any run; counted apart ("machine-stall"), it still has to be safe and logged
     machine_stall = kind != "stall" and "SAFETY TRIP: stall:" in foot
-    if not machine_stall and not expect[kind]():
+    if stop and not machine_stall and not expect[kind]():
         problems.append(f"the stop does not match the fault: {foot!r}, exit {code}")
     outcome = ("energized-unguarded" if unsafe else
                "zeroed" if zeroed else
@@ -291,7 +332,7 @@ def main():
     print(f"energized-and-unguarded exits: {unsafe}")
     print("runs stopped by a stall of the machine itself (> --max-skip 2 periods, not the "
           f"injected fault): {sum(r['machine_stall'] for r in results)}")
-    print(f"runs with any violation (safety, log, exit code, fault match): {len(bad)}")
+    print(f"runs with any violation (safety, log, stop record, exit code, fault match): {len(bad)}")
     shutil.rmtree(opts.workdir, ignore_errors=True) if not opts.keep else None
     sys.exit(1 if bad else 0)
 

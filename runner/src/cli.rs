@@ -17,7 +17,8 @@ use crate::io::{JointIo, StopReport};
 use crate::out;
 use crate::reference::Reference;
 use crate::runloop::{self, LoopConfig, Stop};
-use crate::{logging, rt};
+use crate::units::Units;
+use crate::{logging, rt, sidecar};
 
 /// Exit code: bad usage or configuration.
 pub const EXIT_CONFIG: u8 = 2;
@@ -105,6 +106,10 @@ pub struct PlotArgs {
     /// A TrueType font for the labels [default: DejaVu Sans / Liberation Sans if installed].
     #[arg(long, value_name = "FILE.ttf")]
     pub font: Option<PathBuf>,
+    /// Take the axis units from this FMU's modelDescription.xml [default: the units
+    /// the run recorded in LOG.summary.json beside the log].
+    #[arg(long, value_name = "FILE.fmu")]
+    pub fmu: Option<PathBuf>,
 }
 
 /// Which I/O backend.
@@ -164,12 +169,13 @@ pub struct RunArgs {
     /// Set an FMU parameter (repeatable), e.g. --set observer_bandwidth=30 --set filter_order=1.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
-    /// The CSV log to write.
+    /// The CSV log to write (header and numeric rows); how the run stopped, the summary
+    /// and the columns' units go to FILE.summary.json beside it.
     #[arg(long, value_name = "FILE.csv", default_value = "flexjoint-run.csv")]
     pub log: PathBuf,
     /// Log every N-th period (periods 0, N, 2N, ...); 0 = no per-period rows, only the
-    /// header, the stop line and the summary. The period that trips a safety stop is
-    /// always logged.
+    /// header (the summary file is written either way). The period that trips a safety
+    /// stop is always logged.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub log_every: u64,
     /// Safety: |u| above this trips a stop (A).
@@ -418,17 +424,22 @@ pub fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Some(Command::Plot(p)) => {
-            crate::plot::plot_file(&p.log, &p.output, p.width, p.height, p.font.as_deref())
-                .map(|()| {
-                    out::out(format_args!("wrote {}", p.output.display()));
-                    0
-                })
-                .map_err(|e| Failure {
-                    code: if e.is_input { EXIT_CONFIG } else { EXIT_OTHER },
-                    msg: e.msg,
-                })
-        }
+        Some(Command::Plot(p)) => crate::plot::plot_file(
+            &p.log,
+            &p.output,
+            p.width,
+            p.height,
+            p.font.as_deref(),
+            p.fmu.as_deref(),
+        )
+        .map(|()| {
+            out::out(format_args!("wrote {}", p.output.display()));
+            0
+        })
+        .map_err(|e| Failure {
+            code: if e.is_input { EXIT_CONFIG } else { EXIT_OTHER },
+            msg: e.msg,
+        }),
         Some(Command::Check(c)) => check(&c),
         Some(Command::Cosim(c)) => cosim(&c),
         None => run(&cli.run),
@@ -714,26 +725,6 @@ fn stop_io(io: &mut dyn JointIo, watchdog_timeout: f64) -> StopReport {
     rep
 }
 
-/// The log's last line: how the run stopped and what the stop did.
-fn footer(stop: &str, rep: &StopReport) -> String {
-    let zero = if rep.zeroed {
-        format!("output zeroed ({} write(s))", rep.zero_attempts)
-    } else if rep.left_to_watchdog && rep.watchdog_expired {
-        format!(
-            "output NOT zeroed by a write ({} attempts), watchdog expired: output at its 0 V expiration state, watchdog left armed",
-            rep.zero_attempts
-        )
-    } else if rep.left_to_watchdog {
-        format!(
-            "output NOT zeroed ({} attempts), watchdog left armed with its 0 V expiration state",
-            rep.zero_attempts
-        )
-    } else {
-        format!("output NOT zeroed ({} attempts)", rep.zero_attempts)
-    };
-    format!("{stop}; {zero}")
-}
-
 fn run(a: &RunArgs) -> Result<u8, Failure> {
     // ---- configuration (exit 2 on anything wrong)
     let period = positive("--period", a.period)?;
@@ -797,9 +788,19 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
         }
     }
 
+    // the units of the log's columns, for its summary file
+    let md = fmu.extraction_dir().join("modelDescription.xml");
+    let units = Units::from_model_description_file(&md).map_err(config)?;
+    let columns = sidecar::columns(&logging::columns(fmu.output_names()), &units);
+
     let mut io = build_io(a)?;
+    let backend_name = io.name();
     let status = !a.quiet && rt::is_tty(2);
     let (mut sink, writer) = logging::start(&a.log, fmu.output_names(), status).map_err(config)?;
+    sidecar::remove_stale(&a.log).map_err(config)?;
+    let started_unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
     // offline: every requested row is written (the loop waits for the writer)
     sink.set_blocking(a.fast);
 
@@ -862,15 +863,41 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     if let Err(e) = fmu.terminate() {
         out::err(format_args!("flexjoint-run: warning: {e}"));
     }
-    let stop_text = match &stop {
-        Ok(Stop::Completed) => "completed".to_string(),
-        Ok(Stop::Signal(s)) => format!("{} (signal {s})", rt::signal_name(*s)),
-        Ok(Stop::Trip(r)) => format!("SAFETY TRIP: {r}"),
-        Err(e) => format!("error: {e}"),
-    };
-    sink.finish(&footer(&stop_text, &rep));
+    drop(sink);
     let log_path = writer.path().to_path_buf();
     let rows = writer.finish();
+    let mut code = exit_code(&stop, &rep, rows.is_ok());
+    let record = sidecar::RunSummary {
+        format: sidecar::FORMAT.into(),
+        version: sidecar::VERSION,
+        log: log_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        rows: rows.as_ref().ok().copied(),
+        log_error: rows.as_ref().err().cloned(),
+        columns,
+        run: sidecar::RunInfo {
+            fmu: a.fmu.display().to_string(),
+            fmi_version: fmu.fmi_version(),
+            backend: backend_name,
+            period_s: period,
+            duration_s: a.duration,
+            fast: a.fast,
+            reference: a.reference.clone(),
+            log_every: a.log_every,
+            started_unix_s,
+        },
+        stop: sidecar::StopRecord::new(
+            &stop,
+            summary.as_ref().map(|s| s.stop_period),
+            period,
+            &rep,
+            code,
+        ),
+        summary: summary.as_ref().map(|s| sidecar::Stats::new(s, a.fast)),
+    };
+    let written = sidecar::write(&log_path, &record);
 
     if let Some(s) = &summary {
         out::out_raw(&s.render(a.fast));
@@ -878,6 +905,16 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     match &rows {
         Ok(n) => out::out(format_args!("log: {} ({n} rows)", log_path.display())),
         Err(e) => out::err(format_args!("flexjoint-run: error: {e}")),
+    }
+    match &written {
+        Ok(p) => out::out(format_args!("summary: {}", p.display())),
+        Err(e) => {
+            out::err(format_args!("flexjoint-run: error: {e}"));
+            // a completed run whose record is lost did not fully succeed
+            if code == 0 {
+                code = EXIT_OTHER;
+            }
+        }
     }
     if let Ok(Stop::Trip(r)) = &stop {
         out::out(format_args!("stop: SAFETY TRIP: {r}"));
@@ -908,11 +945,22 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
         }
         return Ok(EXIT_TRIP);
     }
-    let stop = stop.map_err(other)?;
-    if stop == Stop::Completed && (!rep.errors.is_empty() || rows.is_err()) {
-        return Ok(EXIT_OTHER);
+    stop.map_err(other)?;
+    Ok(code)
+}
+
+/// The exit code of a run that stopped with `stop` (`Err`: the start sequence failed
+/// or the loop panicked), whose stop sequence reported `rep`; `log_ok`: the CSV log was
+/// written in full.
+fn exit_code(stop: &Result<Stop, String>, rep: &StopReport, log_ok: bool) -> u8 {
+    if !rep.zeroed {
+        return EXIT_TRIP;
     }
-    Ok(stop.exit_code())
+    match stop {
+        Err(_) => EXIT_OTHER,
+        Ok(Stop::Completed) if !rep.errors.is_empty() || !log_ok => EXIT_OTHER,
+        Ok(s) => s.exit_code(),
+    }
 }
 
 /// `flexjoint-run check`.

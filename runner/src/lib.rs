@@ -14,6 +14,9 @@
 //! - [`rt`]: clocks, absolute-deadline sleeping, memory locking, scheduling, signals;
 //! - [`runloop`]: the loop, the safety stops and the summary;
 //! - [`logging`]: the CSV log (written by a non-real-time thread) and the live status line;
+//! - [`sidecar`]: the run's summary file beside the log (`LOG.summary.json`: the stop
+//!   record, the summary, the columns' units);
+//! - [`units`]: the units an FMU's `modelDescription.xml` declares;
 //! - [`reference`](mod@reference): reference signals;
 //! - [`plot`]: `flexjoint-run plot`;
 //! - [`check`]: `flexjoint-run check` (the wiring check);
@@ -34,5 +37,7 @@ pub mod raw;
 pub mod reference;
 pub mod rt;
 pub mod runloop;
+pub mod sidecar;
 pub mod slave;
 pub mod slave3;
+pub mod units;

@@ -4,9 +4,10 @@
 //! one-line status on a terminal. If the writer falls behind the channel fills and
 //! rows are dropped (counted, reported), the loop never waits for the disk.
 //!
-//! A period that trips a safety stop is logged too (column `stop` = 1; what it did not
-//! get to compute is NaN), and the log ends with a comment line `# stop: REASON`
-//! ([`LogSink::finish`]). A status line that cannot be written (the terminal went away)
+//! The file holds a header and numeric rows only (any CSV reader opens it): a period
+//! that trips a safety stop is logged too (column `stop` = 1; what it did not get to
+//! compute is NaN), and how the run stopped goes to the summary file beside the log
+//! ([`crate::sidecar`]). A status line that cannot be written (the terminal went away)
 //! is dropped, and no further one is drawn.
 
 use std::fs::File;
@@ -60,7 +61,6 @@ pub struct Record {
 #[derive(Debug)]
 pub struct LogSink {
     tx: SyncSender<Record>,
-    end: std::sync::mpsc::Sender<String>,
     dropped: u64,
     blocking: bool,
 }
@@ -95,12 +95,6 @@ impl LogSink {
     pub fn dropped(&self) -> u64 {
         self.dropped
     }
-
-    /// End the log with the comment line `# stop: {reason}` (outside the loop: this
-    /// may wait for the writer) and close the channel.
-    pub fn finish(self, reason: &str) {
-        let _ = self.end.send(reason.replace('\n', " "));
-    }
 }
 
 /// The writer thread.
@@ -111,8 +105,8 @@ pub struct LogWriter {
 }
 
 impl LogWriter {
-    /// Wait for the writer to drain the channel (drop the [`LogSink`] first) and close
-    /// the file; returns the number of rows written.
+    /// Wait for the writer to drain the channel (drop the [`LogSink`] first: that
+    /// closes it) and close the file; returns the number of rows written.
     pub fn finish(self) -> Result<u64, String> {
         self.handle
             .join()
@@ -123,6 +117,21 @@ impl LogWriter {
     pub fn path(&self) -> &Path {
         &self.path
     }
+}
+
+/// The log's columns for the FMU outputs `out_names`
+/// ([`crate::fmu::ControllerFmu::output_names`]): `t,y,u,u_m,y_m`, the estimates,
+/// `q_m,q_l_true,late_ns,read_ns,work_ns,overruns,skipped,stop`.
+pub fn columns(out_names: &[String]) -> Vec<String> {
+    let mut c: Vec<String> = ["t", "y", "u", "u_m", "y_m"].map(String::from).to_vec();
+    c.extend(out_names.iter().skip(2).cloned());
+    c.extend(
+        [
+            "q_m", "q_l_true", "late_ns", "read_ns", "work_ns", "overruns", "skipped", "stop",
+        ]
+        .map(String::from),
+    );
+    c
 }
 
 /// Create the log file (header written now, so a bad path fails before the loop) and
@@ -142,28 +151,20 @@ pub fn start(
     let file =
         File::create(path).map_err(|e| format!("cannot create the log {}: {e}", path.display()))?;
     let mut w = BufWriter::with_capacity(1 << 16, file);
-    // t, y, u, u_m, y_m, estimates..., q_m, q_l_true, late_ns, read_ns, work_ns, overruns
-    let mut header = String::from("t,y,u,u_m,y_m");
-    for n in out_names.iter().skip(2) {
-        header.push(',');
-        header.push_str(n);
-    }
-    header.push_str(",q_m,q_l_true,late_ns,read_ns,work_ns,overruns,skipped,stop\n");
+    let header = columns(out_names).join(",") + "\n";
     w.write_all(header.as_bytes())
         .and_then(|_| w.flush())
         .map_err(|e| format!("cannot write the log {}: {e}", path.display()))?;
     let (tx, rx) = sync_channel::<Record>(CHANNEL_ROWS);
-    let (end, end_rx) = std::sync::mpsc::channel::<String>();
     let n_out = out_names.len();
     let p = path.to_path_buf();
     let handle = std::thread::Builder::new()
         .name("flexjoint-log".into())
-        .spawn(move || writer_thread(rx, end_rx, w, n_out, status, &p))
+        .spawn(move || writer_thread(rx, w, n_out, status, &p))
         .map_err(|e| format!("cannot start the log writer: {e}"))?;
     Ok((
         LogSink {
             tx,
-            end,
             dropped: 0,
             blocking: false,
         },
@@ -213,7 +214,6 @@ fn write_row(
 
 fn writer_thread(
     rx: Receiver<Record>,
-    end_rx: Receiver<String>,
     mut w: BufWriter<File>,
     n_out: usize,
     mut status: bool,
@@ -262,9 +262,6 @@ fn writer_thread(
     }
     if status && last.is_some() {
         crate::out::err_raw("\n");
-    }
-    if let Ok(reason) = end_rx.try_recv() {
-        writeln!(w, "# stop: {reason}").map_err(err)?;
     }
     w.flush().map_err(err)?;
     Ok(rows)
@@ -379,7 +376,7 @@ mod tests {
                 stop: u8::from(k == 2),
             });
         }
-        sink.finish("completed");
+        drop(sink);
         assert_eq!(w.finish().unwrap(), 3);
         let text = std::fs::read_to_string(&p).unwrap();
         let mut lines = text.lines();
@@ -399,7 +396,7 @@ mod tests {
             lines.next().unwrap(),
             "2,1,0.1,0.5,0.2,0.3,0.4,NaN,2,7,5,8,0,0,1"
         );
-        assert_eq!(lines.next().unwrap(), "# stop: completed");
+        assert_eq!(lines.next(), None, "header and rows only");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

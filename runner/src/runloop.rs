@@ -136,6 +136,10 @@ pub struct Summary {
     pub work: Histogram,
     /// Log rows dropped because the writer fell behind.
     pub dropped_rows: u64,
+    /// The period the loop stopped in: for a safety trip the tripping period (the
+    /// logged row with `stop` = 1), otherwise the first period not run (completed: the
+    /// duration's periods; a stop signal: the period it arrived before or in).
+    pub stop_period: u64,
 }
 
 impl Summary {
@@ -156,6 +160,7 @@ impl Summary {
             period_jitter: Histogram::new(),
             work: Histogram::new(),
             dropped_rows: 0,
+            stop_period: 0,
         }
     }
 
@@ -272,6 +277,7 @@ fn run_inner(
     // the sample index of the next period; the FMU's time is always k h here
     let mut k: u64 = 0;
     loop {
+        sum.stop_period = k;
         let sig = rt::stop_signal();
         if sig != 0 {
             return Stop::Signal(sig);
@@ -341,6 +347,7 @@ fn run_inner(
                 }
                 if let Some(n) = steps.filter(|&n| k + missed >= n) {
                     // the run's duration ended during the stall: the rest was skipped
+                    sum.stop_period = n;
                     sum.skipped += n - k;
                     sum.max_skip = sum.max_skip.max(behind + n - k);
                     return Stop::Completed;
@@ -348,6 +355,7 @@ fn run_inner(
                 let t_skip = k as f64 * h;
                 let total = behind + missed;
                 if total > cfg.max_skip {
+                    sum.stop_period = k + missed;
                     rec.t = (k + missed) as f64 * h;
                     rec.skipped = total;
                     let cause = match slow_read {
@@ -367,6 +375,7 @@ fn run_inner(
                     );
                 }
                 k += missed;
+                sum.stop_period = k;
                 behind = total;
                 deadline = t0 + k as i64 * h_ns;
                 rec.t = k as f64 * h;

@@ -233,15 +233,136 @@ fn log_every_n_keeps_every_nth_row_and_0_keeps_none() {
     assert_eq!(rms(&all), rms(&tenth));
     assert_eq!(rms(&all), rms(&none));
     assert!(none.contains("(0 rows)"), "{none}");
-    // the stop line is still written
-    let text = std::fs::read_to_string(dir.join("none.csv")).unwrap();
+    // the summary file is still written, with the stop and every period's statistics
+    let s = summary(&dir.join("none.csv"));
+    assert_eq!(s.stop.text, "completed; output zeroed (1 write(s))");
+    assert_eq!((s.rows, s.summary.unwrap().periods), (Some(0), 1000));
+}
+
+/// The log holds the header and numeric rows only; how the run stopped, the summary
+/// printed on exit and the columns' units are in `LOG.summary.json` beside it.
+#[test]
+fn the_log_is_plain_csv_and_its_summary_file_holds_the_stop_and_the_summary() {
+    use flexjoint_run::sidecar::{Outcome, StopKind};
+    let dir = tmp("summary-file");
+    let log = dir.join("run.csv");
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args(["--fast", "--duration", "1.5", "--quiet", "--log"])
+        .arg(&log);
+    let (code, out, err) = text(&output(c));
+    assert_eq!(code, 0, "{out}\n{err}");
+    let text = std::fs::read_to_string(&log).unwrap();
     assert!(
-        text.lines()
-            .last()
-            .unwrap()
-            .starts_with("# stop: completed"),
-        "{text}"
+        !text.contains('#'),
+        "a comment in the log:\n{}",
+        text.lines().last().unwrap()
     );
+    let s = summary(&log);
+    assert_eq!(s.format, "flexjoint-run summary");
+    assert_eq!(s.log, "run.csv");
+    let sidecar = dir.join("run.summary.json");
+    assert!(
+        out.contains(&format!("summary: {}", sidecar.display())),
+        "{out}"
+    );
+    assert_eq!(s.stop.kind, StopKind::Completed);
+    assert_eq!((s.stop.period, s.stop.t_s), (Some(1500), Some(1.5)));
+    assert_eq!(
+        (s.stop.outcome, s.stop.zero_writes, s.stop.exit_code),
+        (Outcome::Zeroed, 1, 0)
+    );
+    assert!(s.stop.output_zeroed && !s.stop.danger);
+    assert_eq!(
+        (s.run.period_s, s.run.duration_s, s.run.fast),
+        (1e-3, Some(1.5), true)
+    );
+    assert_eq!((s.run.backend.as_str(), s.run.fmi_version), ("emulated", 2));
+    let sum = s.summary.expect("the loop ran");
+    assert_eq!((sum.periods, s.rows), (1500, Some(1500)));
+    assert!(sum.timing.is_none(), "--fast has no deadlines");
+    // the numbers printed on exit
+    let printed = |key: &str| -> String {
+        let l = out
+            .lines()
+            .find(|l| l.starts_with(key))
+            .unwrap_or_else(|| panic!("{out}"));
+        l[key.len()..].trim().to_string()
+    };
+    assert_eq!(printed("periods:"), "1500");
+    assert_eq!(
+        printed("RMS model-following error (y - y_m, measured):"),
+        format!("{:.4e} rad", sum.rms_error_rad.unwrap())
+    );
+    assert_eq!(printed("max |u|:"), format!("{:.4} A", sum.max_abs_u_a));
+    // the units of the FMU's modelDescription.xml, the runner's own for the rest
+    let unit = |n: &str| {
+        s.columns
+            .iter()
+            .find(|c| c.name == n)
+            .unwrap_or_else(|| panic!("{n}"))
+            .unit
+            .clone()
+    };
+    for (n, u) in [
+        ("t", Some("s")),
+        ("y", Some("rad")),
+        ("u", Some("A")),
+        ("x_hat[2]", Some("rad/s")),
+        ("e_hat[1]", Some("A")),
+        ("e_hat[2]", Some("A/s")),
+        ("sigma", None),
+        ("work_ns", Some("ns")),
+        ("stop", None),
+    ] {
+        assert_eq!(unit(n).as_deref(), u, "{n}");
+    }
+}
+
+/// A run killed before its end (SIGKILL: no stop sequence in the process, the watchdog's
+/// job on hardware) leaves its log without a summary file, not with the summary an
+/// earlier run left under the same name.
+#[test]
+fn a_killed_run_leaves_no_stale_summary_file() {
+    let dir = tmp("killed");
+    let log = dir.join("log.csv");
+    let sidecar = dir.join("log.summary.json");
+    std::fs::write(&sidecar, "{\"from\": \"an earlier run\"}").unwrap();
+    let mut c = runner();
+    c.arg("--fmu")
+        .arg(controller_fmu())
+        .args([
+            "--duration",
+            "60",
+            "--quiet",
+            "--no-rt",
+            "--max-skip",
+            "1000000",
+            "--log",
+        ])
+        .arg(&log)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+    let mut child = c.spawn().unwrap();
+    // the log exists (header written) once the loop is about to start
+    let t0 = std::time::Instant::now();
+    while !(log.exists() && !sidecar.exists()) && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(log.is_file());
+    assert!(
+        !sidecar.exists(),
+        "the earlier run's summary is still there"
+    );
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, [std::ffi::OsString::from("log.csv")], "{left:?}");
 }
 
 #[test]
@@ -295,6 +416,19 @@ fn the_fmi3_controller_gives_the_fmi2_log_bit_for_bit() {
         std::fs::read_to_string(dir.join(log)).unwrap()
     };
     let (a, b) = (run(&fmu2, "fmi2.csv"), run(&fmu3, "fmi3.csv"));
+    // the units each FMU declares: FMI 3.0 gives the array e_hat one unit for all its
+    // elements (A, A/s, ...), so it declares none
+    let unit = |log: &str, n: &str| {
+        summary(&dir.join(log))
+            .columns
+            .into_iter()
+            .find(|c| c.name == n)
+            .unwrap()
+            .unit
+    };
+    assert_eq!(unit("fmi2.csv", "e_hat[1]").as_deref(), Some("A"));
+    assert_eq!(unit("fmi3.csv", "e_hat[1]"), None);
+    assert_eq!(unit("fmi3.csv", "u").as_deref(), Some("A"));
     let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
     assert_eq!(a.lines().next(), b.lines().next(), "the same columns");
     let late = header.iter().position(|n| *n == "late_ns").unwrap();

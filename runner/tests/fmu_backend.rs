@@ -410,16 +410,12 @@ fn assert_failing_step_stops(dir: &Path, fmu: &Path, call: &str) {
     assert!(rows[..300].iter().all(|r| r[stop] == 0.0));
 }
 
-/// The log's last line says the output was zeroed.
+/// The log's stop record says the output was zeroed.
 fn assert_output_zeroed(dir: &Path) {
-    let text = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    let stop = summary(&dir.join("log.csv")).stop;
     assert!(
-        text.trim_end()
-            .lines()
-            .last()
-            .unwrap()
-            .contains("output zeroed"),
-        "{text}"
+        stop.output_zeroed && stop.text.contains("output zeroed"),
+        "{stop:?}"
     );
 }
 
@@ -456,8 +452,8 @@ fn a_nan_output_is_a_safety_stop() {
 /// The columns of a log that are measured wall times, not results.
 const TIMING: [&str; 3] = ["late_ns", "read_ns", "work_ns"];
 
-/// A log's rows without its timing columns, as bits, and its `#` lines.
-fn results(path: &Path) -> (Vec<String>, Vec<Vec<u64>>, Vec<String>) {
+/// A log's rows without its timing columns, as bits, and its stop record's one line.
+fn results(path: &Path) -> (Vec<String>, Vec<Vec<u64>>, String) {
     let (names, rows) = csv(path);
     let keep: Vec<usize> = (0..names.len())
         .filter(|&i| !TIMING.contains(&names[i].as_str()))
@@ -466,16 +462,10 @@ fn results(path: &Path) -> (Vec<String>, Vec<Vec<u64>>, Vec<String>) {
         .iter()
         .map(|r| keep.iter().map(|&i| r[i].to_bits()).collect())
         .collect();
-    let notes = std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .filter(|l| l.starts_with('#'))
-        .map(String::from)
-        .collect();
     (
         keep.iter().map(|&i| names[i].clone()).collect(),
         rows,
-        notes,
+        stop_text(path),
     )
 }
 
@@ -514,7 +504,7 @@ fn fmi3_plant_gives_the_fmi2_plants_log_bit_for_bit() {
     for (name, c) in [("fmi3-plant", &c2), ("fmi3-both", &c3)] {
         let got = results(&sil_log(&dir, name, c, &p3, &args));
         assert_eq!(got.0, want.0, "{name}: columns");
-        assert_eq!(got.2, want.2, "{name}: # lines");
+        assert_eq!(got.2, want.2, "{name}: the stop");
         for (k, (a, b)) in got.1.iter().zip(&want.1).enumerate() {
             assert_eq!(a, b, "{name}: row {k} differs");
         }

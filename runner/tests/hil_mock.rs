@@ -196,7 +196,7 @@ fn trip(name: &str, extra: &[&str], env: &[(&str, &str)], expect: &str) {
         rows[..rows.len() - 1].iter().all(|r| r[istop] == 0.0),
         "{name}: only the last row trips"
     );
-    let f = footer(&dir.join("log.csv"));
+    let f = stop_text(&dir.join("log.csv"));
     assert!(
         f.contains("SAFETY TRIP") && f.contains(expect),
         "{name}: {f}"
@@ -323,7 +323,7 @@ fn signal_stop(sig: i32, code: i32, name: &str) {
     let calls = record(&dir);
     assert_start_and_stop(&calls, name);
     assert_periods(&calls, name, true);
-    let f = footer(&dir.join("log.csv"));
+    let f = stop_text(&dir.join("log.csv"));
     assert!(
         f.contains(name_of(sig)) && f.contains("output zeroed"),
         "{name}: {f}"

@@ -248,7 +248,7 @@ fn zero_write_failing_once_is_retried_on_every_stop_path() {
             "{}",
             p.name
         );
-        let f = footer(&dir.join("log.csv"));
+        let f = stop_text(&dir.join("log.csv"));
         assert!(f.contains("output zeroed (2 write(s))"), "{}: {f}", p.name);
         if p.name == "panic" {
             // the panic's message, held back during the stop, is printed after it
@@ -292,7 +292,7 @@ fn zero_write_failing_always_leaves_the_watchdog_armed_on_every_stop_path() {
         assert_eq!(st["watchdog"], "armed", "{}: {st:?}", p.name);
         assert_eq!(st["expiration_v"], "0", "{}: {st:?}", p.name);
         assert_hw_safe(&dir, p.name);
-        let f = footer(&dir.join("log.csv"));
+        let f = stop_text(&dir.join("log.csv"));
         assert!(
             f.contains("output NOT zeroed") && f.contains("watchdog left armed"),
             "{}: {f}",
@@ -328,7 +328,7 @@ fn a_closed_stdout_and_stderr_neither_kill_nor_stop_the_run() {
     );
     let st = hw_state(&dir);
     assert_eq!((st["closed"].as_str(), st["output_v"].as_str()), ("1", "0"));
-    assert!(footer(&dir.join("log.csv")).contains("completed"));
+    assert!(stop_text(&dir.join("log.csv")).contains("completed"));
 }
 
 /// A HIL mock run with the `at`-th read stalled by `us`: (exit code, log names, log
@@ -698,7 +698,7 @@ fn a_failed_start_sequence_with_the_zero_write_failing_closes_and_says_so() {
             .collect();
         let st = hw_state(&dir);
         assert_eq!(st["closed"], "1", "{st:?}");
-        let f = footer(&dir.join("log.csv"));
+        let f = stop_text(&dir.join("log.csv"));
         assert!(f.contains("error: starting hil"), "{f}");
         if zeroed {
             assert_eq!(zw.len(), 3, "start, failed stop, retried stop: {zw:?}");
@@ -760,7 +760,7 @@ fn an_expired_watchdog_trips_and_leaves_the_output_at_its_expiration_state() {
         1.0,
         "the tripping period is logged"
     );
-    let f = footer(&dir.join("log.csv"));
+    let f = stop_text(&dir.join("log.csv"));
     assert!(
         f.contains("SAFETY TRIP: I/O error") && f.contains("watchdog left armed"),
         "{f}"
@@ -963,5 +963,5 @@ fn a_terminal_that_goes_away_drops_the_status_line_and_the_run_goes_on() {
     let (_, rows) = csv(&dir.join("log.csv"));
     let (p, sk) = (rows.len() as u64, skipped(&dir));
     assert_eq!(p + sk, 1500, "the loop ran on to the end");
-    assert!(footer(&dir.join("log.csv")).contains("completed; output zeroed"));
+    assert!(stop_text(&dir.join("log.csv")).contains("completed; output zeroed"));
 }

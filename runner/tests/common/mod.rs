@@ -255,16 +255,45 @@ pub fn arg<'a>(c: &'a Call, key: &str) -> Option<&'a str> {
         .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
 }
 
-/// The CSV log: header names and rows (the `# stop:` line skipped; see [`footer`]).
+/// The CSV log: header names and rows; every row must be numbers only, as many as the
+/// header names (how the run stopped is in its summary file, see [`summary`]).
 pub fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    let names = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .filter(|l| !l.starts_with('#'))
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .enumerate()
+        .map(|(i, l)| {
+            let row: Vec<f64> = l
+                .split(',')
+                .map(|v| {
+                    v.parse().unwrap_or_else(|_| {
+                        panic!("{}: line {}: `{v}` in {l:?}", path.display(), i + 2)
+                    })
+                })
+                .collect();
+            assert_eq!(row.len(), names.len(), "{}: line {}", path.display(), i + 2);
+            row
+        })
         .collect();
     (names, rows)
+}
+
+/// The summary file beside the log at `log` (`LOG.summary.json`), which must be there,
+/// name the log and count its rows.
+pub fn summary(log: &Path) -> flexjoint_run::sidecar::RunSummary {
+    let s = flexjoint_run::sidecar::read(&flexjoint_run::sidecar::path_for(log))
+        .unwrap_or_else(|e| panic!("the summary of {}: {e}", log.display()));
+    assert_eq!(
+        Some(s.log.as_str()),
+        log.file_name().and_then(|n| n.to_str()),
+        "{s:?}"
+    );
+    let (names, rows) = csv(log);
+    assert_eq!(s.rows, Some(rows.len() as u64), "{}", log.display());
+    let cols: Vec<&str> = s.columns.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(cols, names, "{}", log.display());
+    s
 }
 
 /// The periods skipped after stalls (the log's `skipped` column summed).
@@ -295,15 +324,10 @@ pub fn periods_and_skipped(out: &str) -> (u64, u64) {
     (num("periods:"), num("skipped periods:"))
 }
 
-/// The log's last line, `# stop: ...` (must be there and last).
-pub fn footer(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap();
-    let last = text.lines().last().unwrap_or_default();
-    assert!(
-        last.starts_with("# stop: "),
-        "no stop line at the end of the log: {last:?}"
-    );
-    last.to_string()
+/// The stop in one line, from the summary file beside the log at `log` ([`summary`]):
+/// `REASON; output zeroed (N write(s))` or `REASON; output NOT zeroed ...`.
+pub fn stop_text(log: &Path) -> String {
+    summary(log).stop.text
 }
 
 /// The mock's final hardware state (`MOCK_HIL_STATE`): key -> value.
