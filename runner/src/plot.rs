@@ -206,7 +206,7 @@ pub fn plot_file(
 fn axis_label(units: &Units, col: &str) -> String {
     match units.of(col) {
         UnitOf::Declared(u) => u.to_string(),
-        UnitOf::None => format!("{col}: no unit declared"),
+        UnitOf::None => "no unit declared".to_string(),
         UnitOf::Unknown => "unit unknown".to_string(),
     }
 }
@@ -534,7 +534,7 @@ mod tests {
         let volts = Units::from_model_description(&md(r#"unit="V""#)).unwrap();
         assert_eq!(labels(&volts), ["deg", "deg", "mA", "V"]);
         let unitless = Units::from_model_description(&md("")).unwrap();
-        assert_eq!(labels(&unitless)[3], "e_hat[1]: no unit declared");
+        assert_eq!(labels(&unitless)[3], "no unit declared");
         assert_eq!(labels(&Units::default()), ["unit unknown"; 4]);
     }
 

@@ -555,9 +555,12 @@ mod tests {
             .collect();
         assert_eq!(files.len(), 2, "{files:?}");
         // the summary is as readable as the log
-        use std::os::unix::fs::PermissionsExt;
-        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
-        assert_eq!(mode(&p), mode(&log));
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode(&p), mode(&log));
+        }
         std::fs::write(&p, "{\"format\": \"other\"}").unwrap();
         assert!(read(&p).is_err());
     }

@@ -279,7 +279,7 @@ fn the_log_is_plain_csv_and_its_summary_file_holds_the_stop_and_the_summary() {
         (1e-3, Some(1.5), true)
     );
     assert_eq!((s.run.backend.as_str(), s.run.fmi_version), ("emulated", 2));
-    let sum = s.summary.expect("the loop ran");
+    let sum = s.summary.as_ref().expect("the loop ran");
     assert_eq!((sum.periods, s.rows), (1500, Some(1500)));
     assert!(sum.timing.is_none(), "--fast has no deadlines");
     // the numbers printed on exit
@@ -297,26 +297,20 @@ fn the_log_is_plain_csv_and_its_summary_file_holds_the_stop_and_the_summary() {
     );
     assert_eq!(printed("max |u|:"), format!("{:.4} A", sum.max_abs_u_a));
     // the units of the FMU's modelDescription.xml, the runner's own for the rest
-    let unit = |n: &str| {
-        s.columns
-            .iter()
-            .find(|c| c.name == n)
-            .unwrap_or_else(|| panic!("{n}"))
-            .unit
-            .clone()
-    };
+    use flexjoint_run::units::UnitOf::{Declared, None as NoUnit};
+    let units = s.units();
     for (n, u) in [
-        ("t", Some("s")),
-        ("y", Some("rad")),
-        ("u", Some("A")),
-        ("x_hat[2]", Some("rad/s")),
-        ("e_hat[1]", Some("A")),
-        ("e_hat[2]", Some("A/s")),
-        ("sigma", None),
-        ("work_ns", Some("ns")),
-        ("stop", None),
+        ("t", Declared("s")),
+        ("y", Declared("rad")),
+        ("u", Declared("A")),
+        ("x_hat[2]", Declared("rad/s")),
+        ("e_hat[1]", Declared("A")),
+        ("e_hat[2]", Declared("A/s")),
+        ("sigma", NoUnit),
+        ("work_ns", Declared("ns")),
+        ("stop", NoUnit),
     ] {
-        assert_eq!(unit(n).as_deref(), u, "{n}");
+        assert_eq!(units.of(n), u, "{n}");
     }
 }
 
@@ -347,7 +341,7 @@ fn a_killed_run_leaves_no_stale_summary_file() {
     let mut child = c.spawn().unwrap();
     // the log exists (header written) once the loop is about to start
     let t0 = std::time::Instant::now();
-    while !(log.exists() && !sidecar.exists()) && t0.elapsed().as_secs() < 60 {
+    while (sidecar.exists() || !log.exists()) && t0.elapsed().as_secs() < 60 {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     std::thread::sleep(std::time::Duration::from_millis(300));
@@ -418,17 +412,12 @@ fn the_fmi3_controller_gives_the_fmi2_log_bit_for_bit() {
     let (a, b) = (run(&fmu2, "fmi2.csv"), run(&fmu3, "fmi3.csv"));
     // the units each FMU declares: FMI 3.0 gives the array e_hat one unit for all its
     // elements (A, A/s, ...), so it declares none
-    let unit = |log: &str, n: &str| {
-        summary(&dir.join(log))
-            .columns
-            .into_iter()
-            .find(|c| c.name == n)
-            .unwrap()
-            .unit
-    };
-    assert_eq!(unit("fmi2.csv", "e_hat[1]").as_deref(), Some("A"));
-    assert_eq!(unit("fmi3.csv", "e_hat[1]"), None);
-    assert_eq!(unit("fmi3.csv", "u").as_deref(), Some("A"));
+    use flexjoint_run::units::UnitOf;
+    let u2 = summary(&dir.join("fmi2.csv")).units();
+    let u3 = summary(&dir.join("fmi3.csv")).units();
+    assert_eq!(u2.of("e_hat[1]"), UnitOf::Declared("A"));
+    assert_eq!(u3.of("e_hat[1]"), UnitOf::None);
+    assert_eq!(u3.of("u"), UnitOf::Declared("A"));
     let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
     assert_eq!(a.lines().next(), b.lines().next(), "the same columns");
     let late = header.iter().position(|n| *n == "late_ns").unwrap();

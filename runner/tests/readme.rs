@@ -150,8 +150,12 @@ fn ok(r: &Ran) {
     assert_eq!(r.code, 0, "{}\n{}", r.out, r.err);
 }
 
+/// The rows of the log `name`, which its summary file beside it counts too.
 fn log_rows(r: &Ran, name: &str) -> usize {
-    csv(&r.dir.join(name)).1.len()
+    let log = r.dir.join(name);
+    let n = csv(&log).1.len();
+    assert_eq!(summary(&log).rows, Some(n as u64));
+    n
 }
 
 /// A real-time run of `secs` at 1 kHz that completed and tracked.
