@@ -162,38 +162,35 @@ def test_the_stop_record(kind, logs):
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_csv_reader_opens_the_log(kind, logs):
     code, log, text = logs[kind]
-    s = sidecar(log)
-    n = periods_run(s)
-    assert s["rows"] == n, s
     header = log.read_text().splitlines()[0].split(",")
 
+    # every column numeric, for every reader at its defaults
     df = pd.read_csv(log)
     assert list(df.columns) == header
-    assert len(df) == n
     text_cols = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
     assert not text_cols, f"pandas read {text_cols} as {[str(df[c].dtype) for c in text_cols]}"
     assert df["t"].dtype == np.float64
-    np.testing.assert_allclose(df["t"].diff().dropna().min(), PERIOD, rtol=1e-9)
-    assert df["stop"].tolist() == [0] * (n - 1) + [int(s["stop"]["kind"] == "trip")]
-
     a = np.genfromtxt(log, names=True, delimiter=",")
     assert len(a.dtype.names) == len(header)
-    assert a.shape == (n,)
     assert all(a.dtype[f].kind == "f" for f in a.dtype.names)
     # the same numbers as pandas (genfromtxt turns what it cannot parse into NaN)
     np.testing.assert_array_equal(
         np.column_stack([a[f] for f in a.dtype.names]), df.to_numpy(dtype=float))
-
     p = pl.read_csv(log)
     assert p.columns == header
-    assert p.height == n
     text_cols = [c for c, t in p.schema.items() if not t.is_numeric()]
     assert not text_cols, f"polars read {text_cols} as {[p.schema[c] for c in text_cols]}"
     np.testing.assert_array_equal(p.to_numpy().astype(float), df.to_numpy(dtype=float))
-
     with log.open(newline="") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == n
     for r in rows:
         assert None not in r and None not in r.values(), r
         [float(v) for v in r.values()]
+
+    # one row per period run, as the summary file counts them
+    s = sidecar(log)
+    n = periods_run(s)
+    assert s["rows"] == n, s
+    assert len(df) == a.shape[0] == p.height == len(rows) == n
+    np.testing.assert_allclose(df["t"].diff().dropna().min(), PERIOD, rtol=1e-9)
+    assert df["stop"].tolist() == [0] * (n - 1) + [int(s["stop"]["kind"] == "trip")]
