@@ -16,6 +16,9 @@
 //! - [`scope`]: the live scope and online tuning in the browser (`--scope`), and the
 //!   replay of a run's log (`flexjoint-run scope LOG.csv`);
 //! - [`logging`]: the CSV log (written by a non-real-time thread) and the live status line;
+//! - [`sidecar`]: the run's summary file beside the log (`LOG.summary.json`: the stop
+//!   record, the summary, the columns' units);
+//! - [`units`]: the units an FMU's `modelDescription.xml` declares;
 //! - [`reference`](mod@reference): reference signals;
 //! - [`plot`]: `flexjoint-run plot`;
 //! - [`check`]: `flexjoint-run check` (the wiring check);
@@ -37,5 +40,7 @@ pub mod reference;
 pub mod rt;
 pub mod runloop;
 pub mod scope;
+pub mod sidecar;
 pub mod slave;
 pub mod slave3;
+pub mod units;

@@ -66,13 +66,12 @@ impl Replay {
         );
         let mut t = Vec::new();
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); SIGNALS.len()];
-        let mut stop = None;
+        // how the run stopped: its summary file beside the log (crate::sidecar)
+        let stop = crate::sidecar::read(&crate::sidecar::path_for(path))
+            .ok()
+            .map(|s| s.stop.text);
         let (mut sum_e2, mut n_e2, mut overruns) = (0.0, 0u64, 0u64);
         for (i, line) in lines.enumerate() {
-            if let Some(s) = line.strip_prefix("# stop:") {
-                stop = Some(s.trim().to_string());
-                continue;
-            }
             if line.trim().is_empty() || line.starts_with('#') {
                 continue;
             }
@@ -178,7 +177,7 @@ impl Replay {
                 "overruns": self.overruns,
                 "skipped": skipped as u64,
                 "dropped": 0,
-                "stopped": self.stop.clone().unwrap_or_else(|| "(no stop line in the log)".into()),
+                "stopped": self.stop.clone().unwrap_or_else(|| "(no summary file beside the log)".into()),
             },
         })
     }
@@ -274,7 +273,6 @@ mod tests {
             let y = if k == 501 { 5.0 } else { 0.0 };
             s += &format!("{},{y},0.1,0,0,0,0,1000,20000,0,0,0\n", k as f64 * 1e-3);
         }
-        s += "# stop: completed; output zeroed (1 write(s))\n";
         std::fs::write(&p, s).unwrap();
         std::fs::write(
             dir.join("run.tune.csv"),
@@ -291,10 +289,9 @@ mod tests {
         assert_eq!(v["cols"]["e_hat"]["min"][0], Value::Null, "no e_hat column");
         let info = r.info_json();
         assert_eq!(info["mode"], "replay");
-        assert_eq!(
-            info["run"]["stopped"],
-            "completed; output zeroed (1 write(s))"
-        );
+        // no LOG.summary.json beside this log: said so (a run's own is read in the
+        // browser test's replay, tests/browser/scope.test.mjs)
+        assert_eq!(info["run"]["stopped"], "(no summary file beside the log)");
         assert_eq!(info["events"][0]["k"], 250);
         assert_eq!(info["events"][0]["status"], "applied");
         // zoomed in: only the columns around the spike
