@@ -157,7 +157,7 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
     let (n, (stop, _sum)) = count(|| runloop::run_with(&cfg, &mut fmu, &mut io, &mut sink, hook));
     assert_eq!(stop, Stop::Completed);
     let _ = io.stop();
-    sink.finish("completed");
+    drop(sink);
     writer.finish().unwrap();
     let mut tune_log = String::new();
     if let Some((_, live, path)) = scope {
