@@ -156,6 +156,11 @@ pub const WINDOWS_SYSTEM_DLLS: [&str; 9] = [
     "api-ms-win-core-synch-l1-2-0.dll",
 ];
 
+/// The symbols zig's Mach-O linker itself defines and exports in every dylib (the image's
+/// header, `__mh_dylib_header`, and `___dso_handle`; leading `_` removed): not code of
+/// the FMU, so not counted as exports beyond the FMI functions.
+pub const MACOS_LINKER_SYMBOLS: [&str; 2] = ["_mh_dylib_header", "__dso_handle"];
+
 /// The one library a macOS binary may link.
 pub const MACOS_LIBSYSTEM: &str = "/usr/lib/libSystem.B.dylib";
 
@@ -380,6 +385,7 @@ pub fn check_slice(slice: &Slice, version: FmiVersion) -> Result<(), String> {
         .iter()
         .map(String::as_str)
         .filter(|f| !want.contains(f))
+        .filter(|f| !(slice.platform.os() == Os::Darwin && MACOS_LINKER_SYMBOLS.contains(f)))
         .collect();
     if !missing.is_empty() {
         problems.push(format!("does not export {}", missing.join(", ")));

@@ -259,6 +259,24 @@ pub fn route(
     }
 }
 
+/// Writes the Mach-O exports list of the FMU libraries (every FMI 2.0 and FMI 3.0
+/// function, `_`-prefixed; a name a library does not define is ignored) into the target
+/// directory and returns its path.
+fn exports_list(ws: &Workspace) -> Result<PathBuf, String> {
+    let path = ws.target_dir.join("fmu-build-macos-exports.txt");
+    let text: String = crate::binary::FMI2_FUNCTIONS
+        .iter()
+        .chain(crate::binary::FMI3_FUNCTIONS.iter())
+        .map(|f| format!("_{f}\n"))
+        .collect();
+    if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
+        std::fs::create_dir_all(&ws.target_dir)
+            .and_then(|()| std::fs::write(&path, &text))
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(path)
+}
+
 /// Builds `crates` (cdylib packages) for the route's platform in one cargo invocation.
 pub fn build(ws: &Workspace, route: &Route, crates: &[&str]) -> Result<(), String> {
     let target = route.platform.rust_target();
@@ -275,6 +293,21 @@ pub fn build(ws: &Workspace, route: &Route, crates: &[&str]) -> Result<(), Strin
             c.args(["--target", &zig_target]);
             if let Some((a, b)) = route.platform.macos_deployment_target() {
                 c.env("MACOSX_DEPLOYMENT_TARGET", format!("{a}.{b}"));
+                // cargo-zigbuild drops the `-Wl,-exported_symbols_list` that rustc passes
+                // for a cdylib (older zig did not take it), so every Rust symbol would be
+                // exported: give zig's linker the list again in the form it keeps
+                let list = exports_list(ws)?;
+                c.env(
+                    format!(
+                        "CARGO_TARGET_{}_RUSTFLAGS",
+                        target.to_uppercase().replace('-', "_")
+                    ),
+                    format!(
+                        "-C link-arg=-Xlinker -C link-arg=-exported_symbols_list \
+                         -C link-arg=-Xlinker -C link-arg={}",
+                        list.display()
+                    ),
+                );
             }
             c
         }

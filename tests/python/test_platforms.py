@@ -119,7 +119,7 @@ def test_fmpy_lists_every_platform(fmu):
 
 
 def test_fmu_build_inspect_passes_every_binary(fmu):
-    _, _, path = fmu
+    version, _, path = fmu
     cargo = shutil.which("cargo")
     assert cargo, "cargo is on PATH in tests/run"
     done = subprocess.run(
@@ -128,8 +128,8 @@ def test_fmu_build_inspect_passes_every_binary(fmu):
     )
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
-    # one line a slice: darwin64 has two
-    assert len(lines) == 6, done.stdout
+    # one line a slice: FMI 2.0's darwin64 has two
+    assert len(lines) == (6 if version == 2 else 5), done.stdout
     assert not any("FAILED" in line for line in lines), done.stdout
 
 
