@@ -458,7 +458,13 @@ fn resource_path_forms() {
             ),
             (
                 format!("{}/", empty.display()),
-                vec![empty.join("config.toml").display().to_string()],
+                // the folder as given, joined with config.toml (Windows keeps the '/')
+                vec![
+                    Path::new(&format!("{}/", empty.display()))
+                        .join("config.toml")
+                        .display()
+                        .to_string(),
+                ],
             ),
         ] {
             let sink = Sink::default();

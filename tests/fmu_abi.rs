@@ -145,11 +145,14 @@ fn temp_dir(tag: &str) -> PathBuf {
 
 fn uri(p: &Path) -> String {
     let s = p.display().to_string();
-    assert!(
-        s.starts_with('/') && !s.contains(['%', ' ', '?', '#']),
-        "{s}"
-    );
-    format!("file://{s}")
+    assert!(!s.contains(['%', ' ', '?', '#']), "{s}");
+    // file:///path on Unix, file:///C:/path on Windows
+    if cfg!(windows) {
+        format!("file:///{}", s.replace('\\', "/"))
+    } else {
+        assert!(s.starts_with('/'), "{s}");
+        format!("file://{s}")
+    }
 }
 
 fn repo_file(rel: &str) -> String {

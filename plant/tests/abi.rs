@@ -213,7 +213,13 @@ fn resource_location_plain_path_accepted_anything_else_refused() {
         component_environment: std::ptr::null_mut(),
     };
     let reference = run(&cb, b"file:///tmp/FlexibleJoint/resources").unwrap();
-    assert_eq!(run(&cb, b"/tmp/FlexibleJoint/resources"), Some(reference));
+    // a plain absolute path of the platform (Windows: with a drive)
+    let plain: &[u8] = if cfg!(windows) {
+        b"C:\\tmp\\FlexibleJoint\\resources"
+    } else {
+        b"/tmp/FlexibleJoint/resources"
+    };
+    assert_eq!(run(&cb, plain), Some(reference));
     for bad in [
         &b"resources"[..],
         b"",
