@@ -220,12 +220,12 @@ fn resource_location_plain_path_accepted_anything_else_refused() {
         b"/tmp/FlexibleJoint/resources"
     };
     assert_eq!(run(&cb, plain), Some(reference));
-    for bad in [
-        &b"resources"[..],
-        b"",
-        b"http://example.com/r",
-        b"file://server/r",
-    ] {
+    let mut refused = vec![&b"resources"[..], b"", b"http://example.com/r"];
+    // a host names a UNC share on Windows (\\server\r, which the plant does not read)
+    if cfg!(not(windows)) {
+        refused.push(b"file://server/r");
+    }
+    for bad in refused {
         assert_eq!(run(&cb, bad), None, "{}", String::from_utf8_lossy(bad));
     }
 }
