@@ -54,7 +54,7 @@ fn plain_path_from_bytes(_bytes: &[u8]) -> Option<PathBuf> {
 ///
 /// Accepted forms: `file:///abs/path`, `file://localhost/abs/path`,
 /// `file:/abs/path`; `%XX` escapes are decoded. On Windows `file:///C:/dir`
-/// gives `C:/dir`, and a host names a UNC share (RFC 8089, appendix E.3):
+/// gives `C:\dir`, and a host names a UNC share (RFC 8089, appendix E.3):
 /// `file://server/share/dir` gives `\\server\share\dir`. Anything else (another
 /// scheme, a remote host on other platforms, a relative path, a bad escape, a
 /// non-UTF-8 result on non-Unix platforms) is an `Err` with the reason.
@@ -152,7 +152,8 @@ fn bytes_to_path(bytes: Vec<u8>) -> Result<PathBuf, String> {
     {
         let b = s.as_bytes();
         if b.len() >= 3 && b[0] == b'/' && b[1].is_ascii_alphabetic() && b[2] == b':' {
-            return Ok(PathBuf::from(&s[1..]));
+            // the native form, as Windows and its users write it (C:\dir\res)
+            return Ok(PathBuf::from(s[1..].replace('/', "\\")));
         }
     }
     Ok(PathBuf::from(s))

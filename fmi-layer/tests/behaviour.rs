@@ -861,8 +861,8 @@ fn plain_absolute_path_is_a_resource_location() {
                 r"C:\opt\my fmu\resources"
             );
             assert_eq!(resources_seen(r"C:\tmp\a%20b\"), r"C:\tmp\a%20b\");
-            assert_eq!(resources_seen("file:///C:/tmp/a%20b/"), "C:/tmp/a b/");
-            assert_eq!(resources_seen("file:/C:/x"), "C:/x");
+            assert_eq!(resources_seen("file:///C:/tmp/a%20b/"), r"C:\tmp\a b\");
+            assert_eq!(resources_seen("file:/C:/x"), r"C:\x");
         }
     }
 }
