@@ -152,7 +152,8 @@ def test_fmi3_binaries_need_at_most_glibc_2_17(fmu3, tmp_path):
     if objdump is None:
         pytest.fail("objdump (binutils) is missing: tests/run installs it", pytrace=False)
     with zipfile.ZipFile(fmu3) as z:
-        libraries = [n for n in z.namelist() if n.endswith(".so")]
+        # the x86_64 one here (the aarch64 one: test_platforms.py)
+        libraries = [n for n in z.namelist() if n.endswith(".so") and n.startswith(f"binaries/{PLATFORM}/")]
         assert libraries == [f"binaries/{PLATFORM}/{fmu3.stem}.so"]
         path = z.extract(libraries[0], tmp_path)
     out = subprocess.run([objdump, "-T", path], capture_output=True, text=True, check=True).stdout
