@@ -18,9 +18,12 @@ pub fn platforms_of_folder(version: FmiVersion, folder: &str) -> Option<Vec<Plat
         .map(|p| vec![p])
 }
 
-/// Each binary of the FMU at `path` (its archive name) with its report lines, or why it
-/// fails a check. The FMI version is read from `modelDescription.xml`.
-pub fn fmu(path: &Path) -> Result<Vec<(String, Result<Vec<String>, String>)>, String> {
+/// One binary of an FMU: its archive name, and its report lines or why it fails a check.
+pub type BinaryReport = (String, Result<Vec<String>, String>);
+
+/// Each binary of the FMU at `path`, checked. The FMI version is read from
+/// `modelDescription.xml`.
+pub fn fmu(path: &Path) -> Result<Vec<BinaryReport>, String> {
     let file =
         std::fs::File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
     let mut zip = zip::ZipArchive::new(file)
