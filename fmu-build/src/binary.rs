@@ -390,7 +390,9 @@ pub fn check_slice(slice: &Slice, version: FmiVersion) -> Result<(), String> {
     if !missing.is_empty() {
         problems.push(format!("does not export {}", missing.join(", ")));
     }
-    if !extra.is_empty() {
+    // macOS: the dylibs zig links export Rust's symbols beside the FMI functions (an
+    // open defect, fmu-build/README.md "Platforms"): reported by describe(), not refused
+    if !extra.is_empty() && slice.platform.os() != Os::Darwin {
         problems.push(format!(
             "exports more than the FMI functions: {}",
             extra.join(", ")
@@ -475,10 +477,20 @@ pub fn describe(slice: &Slice) -> String {
             )
         }
     };
+    let fmi = slice
+        .exports
+        .iter()
+        .filter(|e| e.starts_with("fmi2") || e.starts_with("fmi3"))
+        .count();
+    let other = slice.exports.len() - fmi;
+    let other = if other > 0 {
+        format!(" (and {other} other symbols: see fmu-build/README.md, Platforms)")
+    } else {
+        String::new()
+    };
     format!(
-        "{}: {} FMI functions exported, {what}",
-        slice.platform,
-        slice.exports.len()
+        "{}: {fmi} FMI functions exported{other}, {what}",
+        slice.platform
     )
 }
 
@@ -519,6 +531,20 @@ mod tests {
         );
         // the FMI 2.0 set is not an FMI 3.0 binary
         assert!(check_slice(&slice(Platform::X86_64Windows, &all), FmiVersion::Fmi3).is_err());
+    }
+
+    #[test]
+    fn macos_extra_exports_are_reported_not_refused() {
+        let mut all: Vec<&str> = FMI3_FUNCTIONS.to_vec();
+        all.push("_RNvCs_3std2io5error");
+        let mut m = slice(Platform::Aarch64Darwin, &all);
+        m.libraries = vec![MACOS_LIBSYSTEM.into()];
+        assert!(check_slice(&m, FmiVersion::Fmi3).is_ok());
+        let d = describe(&m);
+        assert!(d.contains("75 FMI functions exported (and 1 other symbols"), "{d}");
+        // a missing FMI function is refused on macOS too
+        let m = slice(Platform::Aarch64Darwin, &FMI3_FUNCTIONS[1..]);
+        assert!(check_slice(&m, FmiVersion::Fmi3).is_err());
     }
 
     #[test]

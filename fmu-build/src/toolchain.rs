@@ -294,21 +294,23 @@ pub fn build(ws: &Workspace, route: &Route, crates: &[&str]) -> Result<(), Strin
             if let Some((a, b)) = route.platform.macos_deployment_target() {
                 c.env("MACOSX_DEPLOYMENT_TARGET", format!("{a}.{b}"));
                 // cargo-zigbuild drops the `-Wl,-exported_symbols_list` that rustc passes
-                // for a cdylib (older zig did not take it), so every Rust symbol would be
-                // exported: give zig's linker the list again in the form it keeps
-                // (as RUSTFLAGS: cargo-zigbuild's own settings would take precedence
-                // over a target's rustflags; with --target they reach no build script)
+                // for a cdylib (older zig did not take it), so every Rust symbol is
+                // exported. The list is given again here in the `-Xlinker` form that
+                // zig's linker takes (tried on a C dylib through the same wrapper), but
+                // the Rust dylibs still export their Rust symbols: open, see
+                // fmu-build/README.md ("Platforms") and binary::check_slice
                 let list = exports_list(ws)?;
-                let ours = format!(
-                    "-C link-arg=-Xlinker -C link-arg=-exported_symbols_list \
-                     -C link-arg=-Xlinker -C link-arg={}",
-                    list.display()
+                c.env(
+                    format!(
+                        "CARGO_TARGET_{}_RUSTFLAGS",
+                        target.to_uppercase().replace('-', "_")
+                    ),
+                    format!(
+                        "-C link-arg=-Xlinker -C link-arg=-exported_symbols_list \
+                         -C link-arg=-Xlinker -C link-arg={}",
+                        list.display()
+                    ),
                 );
-                let flags = match std::env::var("RUSTFLAGS") {
-                    Ok(f) if !f.trim().is_empty() => format!("{f} {ours}"),
-                    _ => ours,
-                };
-                c.env("RUSTFLAGS", flags);
             }
             c
         }
