@@ -107,15 +107,12 @@ def test_every_platform_folder_and_nothing_else(fmu):
 
 
 def test_fmpy_lists_every_platform(fmu):
-    version, _, path = fmu
-    platforms = set(fmpy.supported_platforms(str(path)))
-    # fmpy names FMI 2.0's folders as they are, and FMI 3.0 tuples as tuples
-    want = set(FMI2_FOLDERS if version == 2 else FMI3_FOLDERS)
-    # fmpy 0.3.32 knows no FMI 2.0 aarch64 folders (importer-platforms table in the
-    # README): it lists aarch64-darwin as darwin64 and leaves out aarch64-linux
-    if version == 2:
-        want -= {"aarch64-linux", "aarch64-darwin"}
-    assert want <= platforms, (sorted(platforms), sorted(want))
+    _, _, path = fmu
+    # fmpy 0.3.32's supported_platforms() names platforms in FMI 2.0's words whatever
+    # the FMU's version (x86_64-linux -> linux64, x86_64-windows -> win64, any *-darwin
+    # folder -> darwin64) and has no name for aarch64 Linux (the README's importer
+    # table): every platform it can name is listed, for both versions
+    assert sorted(fmpy.supported_platforms(str(path))) == ["darwin64", "linux64", "win64"]
 
 
 def test_fmu_build_inspect_passes_every_binary(fmu):
@@ -177,8 +174,11 @@ def test_macos_slices_link_only_libsystem_state_their_minimum_os_and_arm64_is_si
             seen.append((folder, arch))
             dylibs = re.findall(r"cmd LC_LOAD_DYLIB\s+cmdsize \d+\s+name (\S+)", headers)
             assert dylibs == ["/usr/lib/libSystem.B.dylib"], (folder, arch, dylibs)
-            minos = re.search(r"cmd LC_BUILD_VERSION.*?minos (\d+)\.(\d+)", headers, re.S)
-            assert minos, (folder, arch, "no LC_BUILD_VERSION")
+            # LC_BUILD_VERSION (macOS 10.14 and later) or, for older minimums such as
+            # x86_64's 10.12, LC_VERSION_MIN_MACOSX
+            minos = (re.search(r"cmd LC_BUILD_VERSION.*?minos (\d+)\.(\d+)", headers, re.S)
+                     or re.search(r"cmd LC_VERSION_MIN_MACOSX\s+cmdsize \d+\s+version (\d+)\.(\d+)", headers))
+            assert minos, (folder, arch, "no minimum macOS version")
             assert (int(minos[1]), int(minos[2])) <= MACOS_MIN[arch], (folder, arch, minos[0])
             if arch == "arm64":
                 assert "cmd LC_CODE_SIGNATURE" in headers, (folder, arch)
