@@ -167,9 +167,9 @@ def one_run(i, kind, seed, opts):
     rec, st_path, log = d / "record.txt", d / "state.txt", d / "log.csv"
     env = {k: v for k, v in os.environ.items() if not k.startswith("MOCK_HIL_")}
     env.update(MOCK_HIL_RECORD=str(rec), MOCK_HIL_STATE=str(st_path), **env_extra)
-    duration = DURATION if action is None else 30.0  # a signal or the closed pipe comes first
+    duration = opts.duration if action is None else 30.0  # a signal or the closed pipe comes first
     if action and action[0] == "close":
-        duration = DURATION  # the run goes on to its end with stdout gone
+        duration = opts.duration  # the run goes on to its end with stdout gone
     cmd = [*opts.wrap, str(opts.runner), "--fmu", str(opts.fmu), "--backend", "hil",
            "--volts-per-amp", "1.0", "--hil-lib", str(opts.hil_lib), "--log", str(log),
            "--duration", str(duration), "--max-overruns", "1000", "--max-skip", str(opts.max_skip),
@@ -280,6 +280,9 @@ def main():
     ap.add_argument("--keep", action="store_true", help="keep the files of failed runs")
     ap.add_argument("--platform", choices=["linux", "windows", "aarch64"], default="linux",
                     help="windows: the console control events instead of the signals")
+    ap.add_argument("--duration", type=float, default=DURATION,
+                    help="s of loop per run (under wine or qemu many periods are skipped: "
+                    "longer, so that the N-th read of a fault still comes)")
     ap.add_argument("--max-skip", type=int, default=2,
                     help="the runs' --max-skip (under wine or qemu the loop wakes tens of ms late)")
     ap.add_argument("--wrap", default="", help="run the runner through this command "

@@ -4,8 +4,9 @@
 #
 # - cargo's own target dir ($TARGET): each cross target builds under $TARGET/<triple>,
 #   its std built once there (-Zbuild-std) and shared by every crate of that target.
-# - bindgen (fmi-sys) for windows-gnu: mingw's malloc.h includes mm_malloc.h, a
-#   compiler header: clang's own include folder is added.
+# - bindgen (fmi-sys) for a cross target: libclang does not find its own headers
+#   (stddef.h; mingw's malloc.h includes mm_malloc.h): clang's include folder is added,
+#   and for aarch64 the C headers of libc6-dev-arm64-cross.
 # - wine: a private prefix under $CROSS, no debug output; cargo's target runner.
 # - qemu-aarch64 with the aarch64 sysroot of libc6-dev-arm64-cross.
 
@@ -20,7 +21,7 @@ export WINE
 export CARGO_TARGET_X86_64_PC_WINDOWS_GNU_RUNNER=$WINE
 clang_include=$(ls -d /usr/lib/llvm-*/lib/clang/*/include 2>/dev/null | sort -V | tail -1)
 export BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu="-isystem $clang_include"
-export BINDGEN_EXTRA_CLANG_ARGS_aarch64_unknown_linux_gnu="--sysroot=/usr/aarch64-linux-gnu"
+export BINDGEN_EXTRA_CLANG_ARGS_aarch64_unknown_linux_gnu="-isystem $clang_include -isystem /usr/aarch64-linux-gnu/include"
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L /usr/aarch64-linux-gnu"
 export WINEPREFIX=${WINEPREFIX:-$CROSS/wineprefix}

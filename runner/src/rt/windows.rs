@@ -70,7 +70,7 @@ pub fn now_ns() -> i64 {
 }
 
 fn filetime_ns(t: &FILETIME) -> i64 {
-    ((u64::from(t.dwHighDateTime) << 32 | u64::from(t.dwLowDateTime)) * 100) as i64
+    (((u64::from(t.dwHighDateTime) << 32) | u64::from(t.dwLowDateTime)) * 100) as i64
 }
 
 /// CPU time of the calling thread (ns, kernel + user, `GetThreadTimes`).
