@@ -231,8 +231,12 @@ def one_run(i, kind, seed, opts):
         "write": lambda: "SAFETY TRIP: I/O error" in foot and "hil_write_analog" in foot,
         "reload": lambda: "SAFETY TRIP: I/O error" in foot and "hil_watchdog_reload" in foot,
         "zero_once": lambda: "completed; output zeroed (2 write(s))" in foot,
+        # (under wine or qemu the five zero writes 2 ms apart can take longer than the
+        # 0.1 s watchdog timeout, which then expires at 0 V: guarded all the same)
         "zero_always": lambda: "watchdog left armed" in foot and code == 3
-        and st.get("watchdog") == "armed" and st.get("open") == "1",
+        and st.get("open") == "1"
+        and (st.get("watchdog") == "armed"
+             or (opts.platform != "linux" and st.get("watchdog") == "expired")),
         # a stall of up to --max-skip 2 periods is skipped, a longer one trips (and one
         # longer than the 0.1 s watchdog timeout expires the watchdog)
         "stall": lambda: "completed; output zeroed" in foot

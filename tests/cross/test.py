@@ -239,7 +239,7 @@ def soak(plat, runs, seed):
            "--seed", str(seed), "--platform", plat,
            "--runner", str(p_["stage"] / p_["exe"]), "--hil-lib", str(p_["stage"] / p_["lib"]),
            "--fmu", str(FMU), "--wrap", shlex.join(p_["wrap"]), "--max-skip", "1000",
-           "--duration", "2"]
+           "--duration", "4"]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env_for(plat))
     print(r.stdout[-3000:], r.stderr[-1500:], flush=True)
     check(r.returncode == 0 and "energized-and-unguarded exits: 0" in r.stdout,
