@@ -7,26 +7,26 @@ use std::sync::atomic::{AtomicI32, Ordering};
 
 use super::RtStatus;
 
-/// Nanoseconds on `CLOCK_MONOTONIC`.
-pub fn now_ns() -> i64 {
+/// Nanoseconds on `clock`.
+fn clock_ns(clock: libc::clockid_t) -> i64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: valid pointer to a timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    // SAFETY: valid pointer to a timespec; both clocks used exist on every Linux the
+    // runner supports (CLOCK_THREAD_CPUTIME_ID since 2.6.12).
+    unsafe { libc::clock_gettime(clock, &mut ts) };
     ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+}
+
+/// Nanoseconds on `CLOCK_MONOTONIC`.
+pub fn now_ns() -> i64 {
+    clock_ns(libc::CLOCK_MONOTONIC)
 }
 
 /// CPU time of the calling thread (ns, `CLOCK_THREAD_CPUTIME_ID`).
 pub fn thread_cpu_ns() -> i64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid pointer to a timespec; the thread CPU clock exists since Linux 2.6.12.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+    clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
 }
 
 /// The OS sleep of [`super::Waiter`]: `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`.
