@@ -240,7 +240,10 @@ enum Inst {
 /// `binaries/aarch64-linux/` (and `linux64` means x86_64). An FMU that has the tuple
 /// folder gets that binary put where the crate looks, in the extraction folder only.
 /// Elsewhere nothing to do.
-pub(crate) fn fmi2_platform_tuple_binary(import: &Fmi2Import, model_identifier: &str) -> Result<(), String> {
+pub(crate) fn fmi2_platform_tuple_binary(
+    import: &Fmi2Import,
+    model_identifier: &str,
+) -> Result<(), String> {
     if !(cfg!(target_os = "linux") && cfg!(target_arch = "aarch64")) {
         return Ok(());
     }

@@ -54,7 +54,10 @@ fn bad_usage_and_configuration_exit_2() {
         (vec!["--spin-us", "1000"], "below the period"),
         (vec!["--spin-us", "-5"], "--spin-us"),
         (vec!["--spin-us", "50", "--no-spin"], "cannot be used with"),
-        (vec!["--inject-console-event", "close@0.1"], "Windows test hook"),
+        (
+            vec!["--inject-console-event", "close@0.1"],
+            "Windows test hook",
+        ),
     ];
     for (args, expect) in cases {
         let mut c = runner();
@@ -325,7 +328,10 @@ fn the_summary_reports_the_spin_setting_and_its_cpu_cost() {
     let fmu = controller_fmu();
     for (args, expect) in [
         (vec!["--no-spin"], "spin: off (--no-spin)"),
-        (vec!["--spin-us", "200"], "spin: margin 200.0 us (--spin-us)"),
+        (
+            vec!["--spin-us", "200"],
+            "spin: margin 200.0 us (--spin-us)",
+        ),
         (vec![], "(learned)"),
     ] {
         let mut c = runner();

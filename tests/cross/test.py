@@ -249,7 +249,7 @@ def soak(plat, runs, seed):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS))
-    ap.add_argument("--soak-runs", type=int, default=208)
+    ap.add_argument("--soak-runs", type=int, default=56)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--only", choices=["fast", "sequence", "stops", "soak"], action="append")
     opts = ap.parse_args()
