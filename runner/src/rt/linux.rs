@@ -16,7 +16,7 @@ fn clock_ns(clock: libc::clockid_t) -> i64 {
     // SAFETY: valid pointer to a timespec; both clocks used exist on every Linux the
     // runner supports (CLOCK_THREAD_CPUTIME_ID since 2.6.12).
     unsafe { libc::clock_gettime(clock, &mut ts) };
-    ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
 }
 
 /// Nanoseconds on `CLOCK_MONOTONIC`.
