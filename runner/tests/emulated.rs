@@ -52,7 +52,7 @@ fn bad_usage_and_configuration_exit_2() {
         (vec!["--disturbance", "x"], "bad disturbance"),
         (vec!["--no-such-flag"], "unexpected argument"),
         (vec!["--spin-us", "1000"], "below the period"),
-        (vec!["--spin-us", "-5"], "--spin-us"),
+        (vec!["--spin-us=-5"], "--spin-us must be >= 0"),
         (vec!["--spin-us", "50", "--no-spin"], "cannot be used with"),
         (
             vec!["--inject-console-event", "close@0.1"],
