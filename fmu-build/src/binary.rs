@@ -541,7 +541,10 @@ mod tests {
         m.libraries = vec![MACOS_LIBSYSTEM.into()];
         assert!(check_slice(&m, FmiVersion::Fmi3).is_ok());
         let d = describe(&m);
-        assert!(d.contains("75 FMI functions exported (and 1 other symbols"), "{d}");
+        assert!(
+            d.contains("75 FMI functions exported (and 1 other symbols"),
+            "{d}"
+        );
         // a missing FMI function is refused on macOS too
         let m = slice(Platform::Aarch64Darwin, &FMI3_FUNCTIONS[1..]);
         assert!(check_slice(&m, FmiVersion::Fmi3).is_err());
