@@ -582,6 +582,19 @@ mod tests {
             e.contains("needs glibc 2.34, newer than the 2.17 baseline"),
             "{e}"
         );
+        // more than 2.17 is refused on both architectures, 2.17 and older (numerically) not
+        for (p, v, ok) in [
+            (Platform::X86_64Linux, Some("GLIBC_2.35"), false),
+            (Platform::X86_64Linux, Some("GLIBC_2.18"), false),
+            (Platform::X86_64Linux, Some("GLIBC_2.17"), true),
+            (Platform::X86_64Linux, Some("GLIBC_2.14"), true),
+            (Platform::Aarch64Linux, Some("GLIBC_2.3.4"), true),
+            (Platform::Aarch64Linux, None, true),
+        ] {
+            let mut s = slice(p, &all);
+            s.glibc = v.and_then(GlibcVersion::from_version_name);
+            assert_eq!(check_slice(&s, FmiVersion::Fmi3).is_ok(), ok, "{p} {v:?}");
+        }
     }
 
     #[test]

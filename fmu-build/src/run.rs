@@ -16,15 +16,6 @@ use crate::platform::{self, FmiVersion, Os, Platform};
 use crate::toolchain::{self, Linker, Route};
 use crate::{doc, lsref, plant, portable, xml};
 
-/// How the shared libraries were (or are taken as) built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Build {
-    /// `cargo zigbuild` against the glibc 2.17 baseline ([`portable`]).
-    Portable,
-    /// `cargo build --release` with this machine's toolchain and glibc.
-    Native,
-}
-
 pub use crate::cargo::source_root;
 pub use crate::controller::DEFAULT_CONFIG;
 pub use crate::package::Prepared;
@@ -512,10 +503,9 @@ fn checked_library(
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let slice = &mut slices[0];
     if built.native {
-        eprintln!(
-            "{}",
-            glibc_verdict(&path, Build::Native, slice.glibc.as_ref())?
-        );
+        // the glibc baseline is for the portable build (binary::check_slice): a native
+        // one is packaged with a warning naming the glibc it needs
+        eprintln!("{}", native_glibc_warning(&path, slice.glibc.as_ref()));
         slice.glibc = None;
     }
     binary::check_slice(slice, version).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -596,31 +586,15 @@ pub fn inspect_fmus(paths: &[PathBuf]) -> Result<(), String> {
     }
 }
 
-/// What to say about a library that needs glibc `needs`: `Err` for a portable build that
-/// needs more than the baseline (it must not be packaged), else the line to print (a
-/// warning naming the glibc for a native build).
-pub fn glibc_verdict(
-    library: &Path,
-    build: Build,
-    needs: Option<&GlibcVersion>,
-) -> Result<String, String> {
+/// The warning for a native build of `library`, which needs glibc `needs`.
+pub fn native_glibc_warning(library: &Path, needs: Option<&GlibcVersion>) -> String {
     let shown = needs.map_or("none".to_string(), GlibcVersion::to_string);
-    let baseline = portable::baseline();
-    match build {
-        Build::Portable if needs.is_some_and(|v| *v > baseline) => Err(format!(
-            "{} needs glibc {shown}, newer than the {baseline} baseline of the portable build",
-            library.display()
-        )),
-        Build::Portable => Ok(format!(
-            "fmu-build: {}: portable, needs glibc {shown} (baseline {baseline})",
-            library.display()
-        )),
-        Build::Native => Ok(format!(
-            "warning: {} is a native build: it needs glibc {shown} or newer and will not load \
-             on Linux systems with an older glibc (build without --native for the glibc {baseline} baseline)",
-            library.display()
-        )),
-    }
+    format!(
+        "warning: {} is a native build: it needs glibc {shown} or newer and will not load \
+         on Linux systems with an older glibc (build without --native for the glibc {} baseline)",
+        library.display(),
+        portable::baseline()
+    )
 }
 
 fn package_one(ws: &Workspace, out: &Path, p: Prepared, built: &[Built]) -> Result<(), String> {
@@ -665,23 +639,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn glibc_verdicts() {
-        let lib = Path::new("/t/libx.so");
-        let v = |s: &str| GlibcVersion::from_version_name(s).unwrap();
-        // a portable build that needs more than 2.17 is refused, naming both versions
-        let e = glibc_verdict(lib, Build::Portable, Some(&v("GLIBC_2.35"))).unwrap_err();
-        assert!(
-            e.contains("needs glibc 2.35") && e.contains("2.17 baseline"),
-            "{e}"
-        );
-        assert!(glibc_verdict(lib, Build::Portable, Some(&v("GLIBC_2.18"))).is_err());
-        for ok in ["GLIBC_2.17", "GLIBC_2.14", "GLIBC_2.3.4"] {
-            let m = glibc_verdict(lib, Build::Portable, Some(&v(ok))).unwrap();
-            assert!(m.contains("portable"), "{m}");
-        }
-        assert!(glibc_verdict(lib, Build::Portable, None).is_ok());
-        // a native build is packaged with a warning naming the glibc it needs
-        let w = glibc_verdict(lib, Build::Native, Some(&v("GLIBC_2.35"))).unwrap();
+    fn a_native_build_is_packaged_with_a_warning_naming_its_glibc() {
+        let v = GlibcVersion::from_version_name("GLIBC_2.35").unwrap();
+        let w = native_glibc_warning(Path::new("/t/libx.so"), Some(&v));
         assert!(
             w.starts_with("warning:") && w.contains("needs glibc 2.35 or newer"),
             "{w}"
