@@ -156,10 +156,19 @@ pub const WINDOWS_SYSTEM_DLLS: [&str; 9] = [
     "api-ms-win-core-synch-l1-2-0.dll",
 ];
 
-/// The symbols zig's Mach-O linker itself defines and exports in every dylib (the image's
-/// header, `__mh_dylib_header`, and `___dso_handle`; leading `_` removed): not code of
-/// the FMU, so not counted as exports beyond the FMI functions.
-pub const MACOS_LINKER_SYMBOLS: [&str; 2] = ["_mh_dylib_header", "__dso_handle"];
+/// The symbols every macOS dylib zig links exports besides the FMI functions (leading
+/// `_` removed): the two its Mach-O linker defines (the image's header,
+/// `__mh_dylib_header`, and `___dso_handle`), and the two OS-version queries of zig's
+/// compiler-rt, which it links into every image (`___isOSVersionAtLeast`,
+/// `___isPlatformVersionAtLeast`, what `@available` / `__builtin_available` call). Not
+/// code of the FMU, and harmless under macOS's two-level namespace; anything else is
+/// refused.
+pub const MACOS_LINKER_SYMBOLS: [&str; 4] = [
+    "_mh_dylib_header",
+    "__dso_handle",
+    "__isOSVersionAtLeast",
+    "__isPlatformVersionAtLeast",
+];
 
 /// The one library a macOS binary may link.
 pub const MACOS_LIBSYSTEM: &str = "/usr/lib/libSystem.B.dylib";
@@ -390,9 +399,7 @@ pub fn check_slice(slice: &Slice, version: FmiVersion) -> Result<(), String> {
     if !missing.is_empty() {
         problems.push(format!("does not export {}", missing.join(", ")));
     }
-    // macOS: the dylibs zig links export Rust's symbols beside the FMI functions (an
-    // open defect, fmu-build/README.md "Platforms"): reported by describe(), not refused
-    if !extra.is_empty() && slice.platform.os() != Os::Darwin {
+    if !extra.is_empty() {
         problems.push(format!(
             "exports more than the FMI functions: {}",
             extra.join(", ")
@@ -482,16 +489,7 @@ pub fn describe(slice: &Slice) -> String {
         .iter()
         .filter(|e| e.starts_with("fmi2") || e.starts_with("fmi3"))
         .count();
-    let other = slice.exports.len() - fmi;
-    let other = if other > 0 {
-        format!(" (and {other} other symbols: see fmu-build/README.md, Platforms)")
-    } else {
-        String::new()
-    };
-    format!(
-        "{}: {fmi} FMI functions exported{other}, {what}",
-        slice.platform
-    )
+    format!("{}: {fmi} FMI functions exported, {what}", slice.platform)
 }
 
 #[cfg(test)]
@@ -534,17 +532,24 @@ mod tests {
     }
 
     #[test]
-    fn macos_extra_exports_are_reported_not_refused() {
+    fn macos_exports_are_the_fmi_functions_and_the_linkers_four() {
         let mut all: Vec<&str> = FMI3_FUNCTIONS.to_vec();
-        all.push("_RNvCs_3std2io5error");
+        all.extend(MACOS_LINKER_SYMBOLS);
         let mut m = slice(Platform::Aarch64Darwin, &all);
         m.libraries = vec![MACOS_LIBSYSTEM.into()];
         assert!(check_slice(&m, FmiVersion::Fmi3).is_ok());
-        let d = describe(&m);
+        assert!(describe(&m).contains("75 FMI functions exported, macOS 11.0+"));
+        // one Rust symbol more is refused, as on every platform
+        m.exports.insert("_RNvCs_3std2io5error".into());
+        let e = check_slice(&m, FmiVersion::Fmi3).unwrap_err();
         assert!(
-            d.contains("75 FMI functions exported (and 1 other symbols"),
-            "{d}"
+            e.contains("exports more than the FMI functions: _RNvCs_3std2io5error"),
+            "{e}"
         );
+        // the linker's symbols are allowed on macOS only
+        let mut w: Vec<&str> = FMI3_FUNCTIONS.to_vec();
+        w.push("__dso_handle");
+        assert!(check_slice(&slice(Platform::X86_64Linux, &w), FmiVersion::Fmi3).is_err());
         // a missing FMI function is refused on macOS too
         let m = slice(Platform::Aarch64Darwin, &FMI3_FUNCTIONS[1..]);
         assert!(check_slice(&m, FmiVersion::Fmi3).is_err());

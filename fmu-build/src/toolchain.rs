@@ -207,11 +207,24 @@ pub fn route(
             linker: Linker::Native,
         });
     }
-    let std = if stable_has_std(target) {
+    // macOS: std itself must be compiled with hidden visibility (build()), so the
+    // stable toolchain's prebuilt std does not do there
+    let std = if stable_has_std(target) && platform.os() != Os::Darwin {
         Some(Std::Stable)
     } else {
         match nightly_build_std() {
             Ok(s) => Some(s),
+            Err(e) if platform.os() == Os::Darwin => {
+                what.push(format!(
+                    "the std of {target} compiled with hidden visibility (-Zbuild-std: {e})"
+                ));
+                provide
+                    .push("`rustup component add rust-src --toolchain nightly` (networked)".into());
+                provide.push(format!(
+                    "`{PROVISION}` (offline: nightly's rust-src from Debian)"
+                ));
+                None
+            }
             Err(e) => {
                 what.push(format!(
                     "the std of {target} (not installed for the stable toolchain, and for -Zbuild-std {e})"
@@ -259,22 +272,13 @@ pub fn route(
     }
 }
 
-/// Writes the Mach-O exports list of the FMU libraries (every FMI 2.0 and FMI 3.0
-/// function, `_`-prefixed; a name a library does not define is ignored) into the target
-/// directory and returns its path.
-fn exports_list(ws: &Workspace) -> Result<PathBuf, String> {
-    let path = ws.target_dir.join("fmu-build-macos-exports.txt");
-    let text: String = crate::binary::FMI2_FUNCTIONS
-        .iter()
-        .chain(crate::binary::FMI3_FUNCTIONS.iter())
-        .map(|f| format!("_{f}\n"))
-        .collect();
-    if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
-        std::fs::create_dir_all(&ws.target_dir)
-            .and_then(|()| std::fs::write(&path, &text))
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    }
-    Ok(path)
+/// The `CARGO_TARGET_<TRIPLE>_RUSTFLAGS` variable of `target` (flags for that target's
+/// crates only, std's included under `-Zbuild-std`; build scripts are not touched).
+fn rustflags_var(target: &str) -> String {
+    format!(
+        "CARGO_TARGET_{}_RUSTFLAGS",
+        target.to_uppercase().replace('-', "_")
+    )
 }
 
 /// Builds `crates` (cdylib packages) for the route's platform in one cargo invocation.
@@ -293,24 +297,18 @@ pub fn build(ws: &Workspace, route: &Route, crates: &[&str]) -> Result<(), Strin
             c.args(["--target", &zig_target]);
             if let Some((a, b)) = route.platform.macos_deployment_target() {
                 c.env("MACOSX_DEPLOYMENT_TARGET", format!("{a}.{b}"));
-                // cargo-zigbuild drops the `-Wl,-exported_symbols_list` that rustc passes
-                // for a cdylib (older zig did not take it), so every Rust symbol is
-                // exported. The list is given again here in the `-Xlinker` form that
-                // zig's linker takes (tried on a C dylib through the same wrapper), but
-                // the Rust dylibs still export their Rust symbols: open, see
-                // fmu-build/README.md ("Platforms") and binary::check_slice
-                let list = exports_list(ws)?;
-                c.env(
-                    format!(
-                        "CARGO_TARGET_{}_RUSTFLAGS",
-                        target.to_uppercase().replace('-', "_")
-                    ),
-                    format!(
-                        "-C link-arg=-Xlinker -C link-arg=-exported_symbols_list \
-                         -C link-arg=-Xlinker -C link-arg={}",
-                        list.display()
-                    ),
-                );
+                // zig's Mach-O linker ignores `-exported_symbols_list` (the list rustc
+                // passes for a cdylib; measured with zig 0.17.1 on a C dylib too), so
+                // every global symbol would be exported. Instead every Rust symbol, std's
+                // included (the route builds std, see route()), is compiled with hidden
+                // visibility; rustc keeps the cdylib's `#[no_mangle]` FMI functions
+                // visible. binary::check_slice then holds macOS to exactly the FMI
+                // functions like every other platform.
+                c.env(rustflags_var(target), "-Zdefault-visibility=hidden");
+                // a zig-linked dylib carries no DWARF (it stays in the objects), and the
+                // nightly's rust-objcopy that rustc would run to strip it cannot start
+                // here (no libLLVM): nothing to strip
+                c.env("CARGO_PROFILE_RELEASE_STRIP", "none");
             }
             c
         }
@@ -324,6 +322,9 @@ pub fn build(ws: &Workspace, route: &Route, crates: &[&str]) -> Result<(), Strin
                 target.to_uppercase().replace('-', "_")
             );
             c.env(var, gcc);
+            // the release profile strips debug info only; a DLL's COFF symbol table
+            // (a third of its size) serves no host: its exports are in `.edata`
+            c.env(rustflags_var(target), "-C link-arg=-Wl,--strip-all");
             c.args(["build", "--target", target]);
             c
         }

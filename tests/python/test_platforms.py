@@ -203,3 +203,53 @@ def test_no_fmu_contains_the_test_only_processprng_stand_in(version, model):
         names = [n.lower() for n in z.namelist()]
     assert not any("bcryptprimitives" in n for n in names), names
 
+
+
+# The symbols every zig-linked macOS dylib exports besides the FMI functions (Mach-O's
+# leading "_" removed): zig's linker defines the image header and __dso_handle, and zig's
+# compiler-rt brings the two OS-version queries. fmu-build's binary.rs allows these four
+# (MACOS_LINKER_SYMBOLS) and nothing else; this reads the exports with LLVM's tools.
+MACOS_LINKER_SYMBOLS = {"_mh_dylib_header", "__dso_handle", "__isOSVersionAtLeast",
+                        "__isPlatformVersionAtLeast"}
+
+
+def exported_names(f: Path) -> dict[str, set[str]]:
+    """{architecture or format: exported names} of each slice of the binary ``f``."""
+    readobj = tool("llvm-readobj-14")
+    header = run(readobj, "--file-headers", str(f))
+    if "Format: elf64" in header:
+        out = run(tool("llvm-nm-14"), "-D", "--defined-only", "--format=just-symbols", str(f))
+        return {"elf": set(out.split())}
+    if "Format: COFF" in header:
+        out = run(readobj, "--coff-exports", str(f))
+        return {"coff": set(re.findall(r"^\s*Name: (\S+)$", out, re.M))}
+    objdump, lipo = tool("llvm-objdump-14"), tool("llvm-lipo-14")
+    archs = run(lipo, "-archs", str(f)).split()
+    slices = {}
+    for arch in archs:
+        out = run(objdump, "--macho", f"--arch={arch}", "--exports-trie", str(f))
+        names = re.findall(r"^0x[0-9A-Fa-f]+\s+_(\S+)", out, re.M)
+        slices[arch] = set(names)
+    return slices
+
+
+def test_every_binary_exports_exactly_the_fmi_functions(fmu, tmp_path):
+    # (stop 16: the macOS dylibs exported about 1 800 of Rust's own symbols as well)
+    from test_fmi3_files import FMI3_FUNCTIONS
+    from test_fmu_files import FMI2_CS_FUNCTIONS
+
+    version, _, path = fmu
+    want = set(FMI2_CS_FUNCTIONS if version == 2 else FMI3_FUNCTIONS)
+    assert len(want) == (34 if version == 2 else 75)
+    seen = 0
+    for folder, name in binaries(path).items():
+        f = extract(path, name, tmp_path / folder)
+        for kind, names in exported_names(f).items():
+            assert names, (folder, kind, "no export found: the parser is wrong")
+            extra = names - want
+            if "darwin" in folder:
+                extra -= MACOS_LINKER_SYMBOLS
+            assert want <= names, (folder, kind, sorted(want - names))
+            assert not extra, (folder, kind, len(extra), sorted(extra)[:10])
+            seen += 1
+    assert seen == (6 if version == 2 else 5)
