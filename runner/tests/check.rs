@@ -40,7 +40,7 @@ fn check_on_the_hil_mock_holds_zero_and_shows_each_encoder() {
         .arg(mock_hil())
         .args([
             "--duration",
-            "0.6",
+            "1.0",
             "--rate",
             "50",
             "--no-rt",
@@ -53,13 +53,16 @@ fn check_on_the_hil_mock_holds_zero_and_shows_each_encoder() {
         .env("MOCK_HIL_RECORD", dir.join("record.txt"))
         .env("MOCK_HIL_STATE", dir.join("state.txt"))
         .env("MOCK_HIL_LINK_MODE", "deflection")
-        // the link is turned by hand: the deflection encoder reads 0.5 rad more from read 200 on
-        .env("MOCK_HIL_LINK_BIAS", "200:0.5");
+        // the link is turned by hand: the deflection encoder reads 0.5 rad more from read 100 on
+        .env("MOCK_HIL_LINK_BIAS", "100:0.5");
     let (code, out, err) = text(&output(c));
     assert_eq!(code, 0, "{out}\n{err}");
     let lines: Vec<_> = out.lines().filter_map(parse).collect();
     assert!(lines.len() >= 20, "{out}");
     let step = TAU / 4096.0;
+    // Which line is the first after the turn depends on how many periods the loop ran by
+    // then, i.e. on the shared machine's load: the lines must show 0 counts, then 325, and
+    // never go back.
     let mut turned = 0;
     for &(t, lc, lr, motor, y) in &lines {
         // scale and sign: rad = -counts * 2 pi / 4096 (--encoder-invert)
@@ -71,7 +74,7 @@ fn check_on_the_hil_mock_holds_zero_and_shows_each_encoder() {
         assert!((mr - mc as f64 * step).abs() < 1e-5);
         // y as the controller sees it: motor angle + deflection reading
         assert!((y - (mr + lr)).abs() < 2e-5, "{t}: y {y} vs {mr} + {lr}");
-        if t > 0.25 {
+        if turned > 0 || lc != 0 {
             assert_eq!(
                 lc, 325,
                 "{t}: 0.5 rad = 325.9 counts (floor), read at the link channel"
@@ -107,7 +110,6 @@ fn check_on_the_hil_mock_holds_zero_and_shows_each_encoder() {
         .iter()
         .filter(|c| c.name == "hil_write_analog")
         .collect();
-    assert!(writes.len() > 500, "{}", writes.len());
     assert!(
         writes
             .iter()
@@ -117,8 +119,13 @@ fn check_on_the_hil_mock_holds_zero_and_shows_each_encoder() {
         .iter()
         .filter(|n| **n == "hil_watchdog_reload")
         .count();
-    // every period, bar those skipped after a stall of the shared machine
-    assert!((300..=600).contains(&reloads), "{reloads}");
+    let reads = names.iter().filter(|n| **n == "hil_read_encoder").count();
+    // every period reads, writes 0 V and reloads the watchdog; the start and the stop write
+    // 0 V once more each. How many periods ran (1000 in 1 s, fewer when the shared machine
+    // stalls the loop and it skips periods) is the load's, not the check's.
+    assert_eq!(writes.len(), reloads + 2, "{} writes", writes.len());
+    assert_eq!(reads, reloads);
+    assert!((150..=1001).contains(&reloads), "{reloads}");
     let st = hw_state(&dir);
     assert_eq!((st["closed"].as_str(), st["output_v"].as_str()), ("1", "0"));
 }

@@ -282,14 +282,19 @@ fn io_error_trips_zero_the_output() {
 
 #[test]
 fn overruns_trip_zeroes_the_output() {
-    // from the 100th read on, every read takes 3 ms (> the 1 ms period)
+    // from the 100th read on, every read takes 3 ms (> the 1 ms period). Each such read
+    // ends two periods or more after its deadline, so from then on the loop stays in
+    // its read and every read counts: 10 of them trip 30 ms later (well inside the
+    // 0.1 s watchdog, which no period reloads meanwhile), whatever the machine's load.
+    // (With --max-overruns 3, stalls of a loaded machine before the 100th read reached
+    // 3 consecutive overruns first: the trip was then a late period's, not the reads'.)
     trip(
         "overrun",
-        &["--duration", "2", "--max-overruns", "3"],
+        &["--duration", "2", "--max-overruns", "10"],
         &[("MOCK_HIL_DELAY", "hil_read_encoder@100:3000")],
         // each such read is dropped (its sample latched a period or more late) and
         // counts as an overrun: the reads themselves trip, not a late command
-        "consecutive overruns (--max-overruns 3): the sensor read of period",
+        "10 consecutive overruns (--max-overruns 10): the sensor read of period",
     );
 }
 

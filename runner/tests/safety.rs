@@ -960,8 +960,17 @@ fn a_terminal_that_goes_away_drops_the_status_line_and_the_run_goes_on() {
     assert_eq!(status.code(), Some(0), "{status:?}");
     let st = hw_state(&dir);
     assert_eq!((st["closed"].as_str(), st["output_v"].as_str()), ("1", "0"));
-    let (_, rows) = csv(&dir.join("log.csv"));
-    let (p, sk) = (rows.len() as u64, skipped(&dir));
-    assert_eq!(p + sk, 1500, "the loop ran on to the end");
+    // every period of the duration ran or was skipped after a stall: the summary's
+    // counts (the log's `skipped` column misses a stall that outlasts the duration, as
+    // the run's last periods on a loaded machine: 1497 and 1498 were seen)
+    let s = summary(&dir.join("log.csv"))
+        .summary
+        .expect("the run's statistics");
+    assert_eq!(s.periods, csv(&dir.join("log.csv")).1.len() as u64);
+    assert_eq!(
+        s.periods + s.skipped_periods,
+        1500,
+        "the loop ran on to the end"
+    );
     assert!(stop_text(&dir.join("log.csv")).contains("completed; output zeroed"));
 }
