@@ -31,8 +31,15 @@ record says how the run stopped) and the exit code:
   fault      the stop matches the fault (e.g. a read error trips with the injected
              failure, zero_always leaves the watchdog armed, SIGHUP exits 129).
 
+On Windows (`--platform windows`, under wine: `--wrap tests/cross/wine-run`) the four signals are
+replaced by the console control events ctrl_c, ctrl_break, close, logoff and shutdown,
+delivered as Windows does through the runner's --inject-console-event test hook (wine 8.0
+does not pass GenerateConsoleCtrlEvent on to another process); their exit codes are the
+Linux signal each stands for (runner/README.md). `--platform aarch64` runs the Linux
+kinds (the signals go to the qemu-aarch64 process, which forwards them).
+
 Usage: tests/soak_runner.py [--runs N] [--seed S] [--jobs J] [--runner BIN] [--hil-lib SO]
-       [--fmu FMU] [--keep DIR]
+       [--fmu FMU] [--keep DIR] [--platform linux|windows|aarch64] [--wrap "CMD ARGS"]
 Prints the counts (runs, faults by kind, outcomes, violations) and exits 1 on any violation.
 Only the Python standard library is used.
 """
@@ -42,6 +49,7 @@ import concurrent.futures as cf
 import json
 import os
 import random
+import shlex
 import shutil
 import signal
 import subprocess
@@ -58,6 +66,13 @@ KINDS = [
 ]
 SIGNALS = {"sigint": signal.SIGINT, "sigterm": signal.SIGTERM,
            "sighup": signal.SIGHUP, "sigquit": signal.SIGQUIT}
+# Windows: the console control events instead of the signals (footer text, exit code)
+WINDOWS_EVENTS = {"ctrl_c": ("Ctrl-C (CTRL_C_EVENT)", 130),
+                  "ctrl_break": ("Ctrl-Break (CTRL_BREAK_EVENT)", 131),
+                  "close": ("console closed (CTRL_CLOSE_EVENT)", 129),
+                  "logoff": ("logoff (CTRL_LOGOFF_EVENT)", 143),
+                  "shutdown": ("shutdown (CTRL_SHUTDOWN_EVENT)", 143)}
+WINDOWS_KINDS = [k for k in KINDS if k not in SIGNALS] + list(WINDOWS_EVENTS)
 DURATION = 0.5  # s of loop per run (500 periods)
 ZERO_WRITE_ATTEMPTS = 5
 
@@ -117,6 +132,11 @@ def plan(rng, kind):
         env["MOCK_HIL_STALL"] = f"hil_read_encoder@{n}:{rng.randint(1000, 100000)}"
     elif kind in SIGNALS:
         action = ("signal", n, SIGNALS[kind])
+    elif kind in WINDOWS_EVENTS:
+        # seconds after the handler is installed (the loop starts after the FMU loads)
+        ev = kind.replace("_", "-")
+        args += ["--inject-console-event", f"{ev}@{rng.uniform(0.3, 1.5):.3f}"]
+        action = ("injected", n, None)
     elif kind == "stdout_closed":
         action = ("close", n, None)
     elif kind == "encoder_jump":
@@ -135,6 +155,10 @@ def documented_code(stop):
         return 3
     kind = stop["kind"]
     if kind == "signal":
+        # Windows: the console control event's code (runner/README.md, "Platforms")
+        for text, code in WINDOWS_EVENTS.values():
+            if stop["text"].startswith(text):
+                return code
         return 128 + stop["signal"]
     if kind == "trip":
         return 3
@@ -143,6 +167,18 @@ def documented_code(stop):
     if kind == "error":
         return 1
     return None
+
+
+def card_safety(st, calls):
+    """(zeroed, guarded) from the mock's final state and call record: zeroed by a
+    successful write (the last analog value 0 V) and closed; the watchdog guarding at
+    0 V (armed or expired with a 0 V expiration state). Neither is energized and
+    unguarded."""
+    writes = [c for c in calls if c[0] == "hil_write_analog" and c[2] == "0"]
+    zeroed = (st.get("output_v") == "0" and st.get("closed") == "1"
+              and bool(writes) and writes[-1][1].endswith("v=0"))
+    guarded = st.get("watchdog") in ("armed", "expired") and st.get("expiration_v") == "0"
+    return zeroed, guarded
 
 
 def summary_file(log):
@@ -171,16 +207,17 @@ def one_run(i, kind, seed, opts):
     rec, st_path, log = d / "record.txt", d / "state.txt", d / "log.csv"
     env = {k: v for k, v in os.environ.items() if not k.startswith("MOCK_HIL_")}
     env.update(MOCK_HIL_RECORD=str(rec), MOCK_HIL_STATE=str(st_path), **env_extra)
-    duration = DURATION if action is None else 30.0  # a signal or the closed pipe comes first
+    duration = opts.duration if action is None else 30.0  # a signal or the closed pipe comes first
     if action and action[0] == "close":
-        duration = DURATION  # the run goes on to its end with stdout gone
-    cmd = [str(opts.runner), "--fmu", str(opts.fmu), "--backend", "hil",
+        duration = opts.duration  # the run goes on to its end with stdout gone
+    cmd = [*opts.wrap, str(opts.runner), "--fmu", str(opts.fmu), "--backend", "hil",
            "--volts-per-amp", "1.0", "--hil-lib", str(opts.hil_lib), "--log", str(log),
-           "--duration", str(duration), "--max-overruns", "1000", "--max-skip", "2", *args]
+           "--duration", str(duration), "--max-overruns", "1000", "--max-skip", str(opts.max_skip),
+           *args]
     p = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, env=env)
     out = err = b""
-    if action:
+    if action and action[0] != "injected":
         t0 = time.monotonic()
         while reloads(rec) < action[1] and p.poll() is None and time.monotonic() - t0 < 60:
             time.sleep(0.003)
@@ -203,11 +240,7 @@ def one_run(i, kind, seed, opts):
     problems = []
     st = state(st_path)
     calls = record(rec)
-    # safe: zeroed by a successful write and closed, or the watchdog guarding at 0 V
-    writes = [c for c in calls if c[0] == "hil_write_analog" and c[2] == "0"]
-    zeroed = (st.get("output_v") == "0" and st.get("closed") == "1"
-              and bool(writes) and writes[-1][1].endswith("v=0"))
-    guarded = st.get("watchdog") in ("armed", "expired") and st.get("expiration_v") == "0"
+    zeroed, guarded = card_safety(st, calls)
     unsafe = not (zeroed or guarded)
     if unsafe:
         problems.append(f"energized and unguarded: {st}")
@@ -246,9 +279,13 @@ def one_run(i, kind, seed, opts):
         "write": lambda: "SAFETY TRIP: I/O error" in foot and "hil_write_analog" in foot,
         "reload": lambda: "SAFETY TRIP: I/O error" in foot and "hil_watchdog_reload" in foot,
         "zero_once": lambda: "completed; output zeroed (2 write(s))" in foot,
+        # (under wine or qemu the five zero writes 2 ms apart can take longer than the
+        # 0.1 s watchdog timeout, which then expires at 0 V: guarded all the same)
         "zero_always": lambda: "watchdog left armed" in foot and code == 3
-        and stop["outcome"] == "watchdog_armed" and stop["zero_writes"] == ZERO_WRITE_ATTEMPTS
-        and st.get("watchdog") == "armed" and st.get("open") == "1",
+        and stop["zero_writes"] == ZERO_WRITE_ATTEMPTS and st.get("open") == "1"
+        and ((stop["outcome"] == "watchdog_armed" and st.get("watchdog") == "armed")
+             or (opts.platform != "linux" and stop["outcome"] == "watchdog_expired"
+                 and st.get("watchdog") == "expired")),
         # a stall of up to --max-skip 2 periods is skipped, a longer one trips (and one
         # longer than the 0.1 s watchdog timeout expires the watchdog)
         "stall": lambda: "completed; output zeroed" in foot
@@ -263,6 +300,10 @@ def one_run(i, kind, seed, opts):
                         foot.startswith(f"{name.upper()} (signal {int(sig)})")
                         and stop["kind"] == "signal" and stop["signal"] == int(sig)
                         and code == 128 + int(sig))
+    for name, (text, ev_code) in WINDOWS_EVENTS.items():
+        expect[name] = (lambda text=text, ev_code=ev_code:
+                        foot.startswith(text) and stop["kind"] == "signal"
+                        and code == ev_code)
     # a stall of the shared machine itself (> --max-skip periods) is a legitimate safety
     # trip in any run; counted apart ("machine-stall"), it still has to be safe and logged
     machine_stall = kind != "stall" and "SAFETY TRIP: stall:" in foot
@@ -292,7 +333,18 @@ def main():
         tgt / "release/libhil.so", tgt / "debug/libhil.so"))
     ap.add_argument("--fmu", type=Path, default=tgt / "fmu/UdeSmcController.fmu")
     ap.add_argument("--keep", action="store_true", help="keep the files of failed runs")
+    ap.add_argument("--platform", choices=["linux", "windows", "aarch64"], default="linux",
+                    help="windows: the console control events instead of the signals")
+    ap.add_argument("--duration", type=float, default=DURATION,
+                    help="s of loop per run (under wine or qemu many periods are skipped: "
+                    "longer, so that the N-th read of a fault still comes)")
+    ap.add_argument("--max-skip", type=int, default=2,
+                    help="the runs' --max-skip (under wine or qemu the loop wakes tens of ms late)")
+    ap.add_argument("--wrap", default="", help="run the runner through this command "
+                    "(wine64; qemu-aarch64 -L /usr/aarch64-linux-gnu)")
     opts = ap.parse_args()
+    opts.wrap = shlex.split(opts.wrap)
+    kind_list = WINDOWS_KINDS if opts.platform == "windows" else KINDS
     for p in (opts.runner, opts.hil_lib, opts.fmu):
         if not p.exists():
             sys.exit(f"soak: {p} missing (cargo build --release -p flexjoint-run -p mock-hil; "
@@ -301,7 +353,7 @@ def main():
     rng = random.Random(opts.seed)
     kinds = []
     while len(kinds) < opts.runs:
-        block = KINDS[:]
+        block = kind_list[:]
         rng.shuffle(block)
         kinds += block
     jobs = [(i, kinds[i], rng.getrandbits(32)) for i in range(opts.runs)]
@@ -320,17 +372,17 @@ def main():
     bad = [r for r in results if r["problems"]]
     unsafe = sum(r["unsafe"] for r in results)
     print(f"soak: {len(results)} runs in {wall:.0f} s (seed {opts.seed}, {opts.jobs} jobs)")
-    print("faults by kind: " + ", ".join(f"{k} {by_kind[k]}" for k in KINDS))
+    print("faults by kind: " + ", ".join(f"{k} {by_kind[k]}" for k in kind_list))
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
     print("exit codes: " + ", ".join(f"{k}: {v}" for k, v in sorted(codes.items())))
-    for k in KINDS:
+    for k in kind_list:
         rs = [r for r in results if r["kind"] == k]
         oc = Counter(r["outcome"] for r in rs)
         ec = Counter(r["code"] for r in rs)
         print(f"  {k:13s} {len(rs):4d} runs; " + ", ".join(f"{o} {v}" for o, v in sorted(oc.items()))
               + "; exit " + ", ".join(f"{c}: {v}" for c, v in sorted(ec.items())))
     print(f"energized-and-unguarded exits: {unsafe}")
-    print("runs stopped by a stall of the machine itself (> --max-skip 2 periods, not the "
+    print("runs stopped by a stall of the machine itself (> --max-skip periods, not the "
           f"injected fault): {sum(r['machine_stall'] for r in results)}")
     print(f"runs with any violation (safety, log, stop record, exit code, fault match): {len(bad)}")
     shutil.rmtree(opts.workdir, ignore_errors=True) if not opts.keep else None

@@ -52,6 +52,8 @@ pub fn run(io: &mut dyn JointIo, period: f64, duration: Option<f64>, rate: f64) 
     let h_ns = (period * 1e9).round() as i64;
     let every = ((1.0 / (rate * period)).round() as u64).max(1);
     let steps = duration.map(|d| (d / period).round() as u64);
+    // the output is held at 0 V: the OS sleep alone is precise enough
+    let (mut waiter, _) = rt::Waiter::new(rt::Spin::Off, h_ns);
     let t0 = rt::now_ns() + 2 * h_ns;
     let mut k: u64 = 0;
     let mut next_print: u64 = 0;
@@ -64,11 +66,10 @@ pub fn run(io: &mut dyn JointIo, period: f64, duration: Option<f64>, rate: f64) 
             break Stop::Completed;
         }
         let deadline = t0 + k as i64 * h_ns;
-        rt::sleep_until(deadline);
-        let now = rt::now_ns();
-        if now < deadline {
-            continue; // woken early by a signal: checked at the top
-        }
+        let now = match waiter.wait_until(deadline) {
+            rt::Wake::At(now) => now,
+            rt::Wake::Stopped(sig) => break Stop::Signal(sig),
+        };
         // a stall: carry on at the period whose deadline just passed
         k += ((now - deadline) / h_ns) as u64;
         let t = k as f64 * period;

@@ -1,7 +1,9 @@
 //! The command line (clap, derive) and the exit codes:
 //! 0 completed, 3 safety trip (reason printed; also whenever the output could not be
 //! zeroed at the stop), 128 + signal number for a stop signal (129 SIGHUP, 130 SIGINT,
-//! 131 SIGQUIT, 143 SIGTERM), 2 bad usage or configuration, 1 anything else.
+//! 131 SIGQUIT, 143 SIGTERM; on Windows the console events take the code of the signal
+//! each stands for: 130 Ctrl-C, 131 Ctrl-Break, 129 console closed, 143 logoff and
+//! shutdown), 2 bad usage or configuration, 1 anything else.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,7 +36,8 @@ pub const EXIT_TRIP: u8 = 3;
 /// software in the loop) or an emulated joint (the default).
 ///
 /// Exit codes: 0 completed, 3 safety trip (or the output could not be zeroed), 129
-/// SIGHUP, 130 SIGINT, 131 SIGQUIT, 143 SIGTERM, 2 bad usage or configuration, 1
+/// SIGHUP, 130 SIGINT, 131 SIGQUIT, 143 SIGTERM (Windows: 130 Ctrl-C, 131 Ctrl-Break,
+/// 129 console closed, 143 logoff or shutdown), 2 bad usage or configuration, 1
 /// anything else. Every stop drives the output to zero, then stops the watchdog and
 /// closes the card (if no zero write succeeds, the watchdog is left armed), and writes
 /// the log.
@@ -132,7 +135,7 @@ pub struct PlotArgs {
 pub enum Backend {
     /// In-process flexible joint (the plant FMU's physics).
     Emulated,
-    /// Quanser HIL hardware through libhil.so.
+    /// Quanser HIL hardware through libhil.so (Windows: hil.dll).
     Hil,
     /// A plant FMU (FMI 2.0 co-simulation) as the joint: software in the loop
     /// (--plant-fmu).
@@ -175,7 +178,7 @@ pub struct RunArgs {
     /// Loop period (s); the FMU's sample_period is set to it.
     #[arg(long, value_name = "S", default_value_t = 1e-3)]
     pub period: f64,
-    /// Stop after this long (s) [default: until SIGINT/SIGTERM; required with --fast].
+    /// Stop after this long (s) [default: until a stop signal / Ctrl-C; required with --fast].
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
     /// Reference u_m(t): square:AMP:PERIOD, sine:AMP:HZ, step:AMP or csv:FILE.
@@ -209,9 +212,17 @@ pub struct RunArgs {
     /// periods are skipped (the FMU advanced over them in one step).
     #[arg(long, value_name = "N", default_value_t = 2)]
     pub max_skip: u64,
-    /// SCHED_FIFO priority (1..=99), if permitted.
+    /// SCHED_FIFO priority (1..=99), if permitted (Linux; Windows raises the priority
+    /// class, the thread priority and MMCSS, see runner/README.md).
     #[arg(long, value_name = "P", default_value_t = 80)]
     pub priority: i32,
+    /// Sleep to this many microseconds before each deadline and spin on the clock for
+    /// the rest [default: a margin learned from the measured OS wake-up latencies].
+    #[arg(long, value_name = "US", conflicts_with = "no_spin")]
+    pub spin_us: Option<f64>,
+    /// Do not spin: the OS sleep alone wakes the loop (less CPU, more jitter).
+    #[arg(long)]
+    pub no_spin: bool,
     /// Pin the loop to this CPU.
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
@@ -302,14 +313,10 @@ pub struct RunArgs {
     pub plant_set: Vec<String>,
 
     // ---- HIL backend
-    /// HIL: the Quanser HIL library to dlopen.
-    #[arg(
-        long,
-        value_name = "PATH",
-        default_value = "libhil.so",
-        help_heading = "HIL backend"
-    )]
-    pub hil_lib: PathBuf,
+    /// HIL: the Quanser HIL library to load [default: libhil.so on Linux; on Windows
+    /// hil.dll where the Quanser SDK / QUARC installs it, see runner/README.md].
+    #[arg(long, value_name = "PATH", help_heading = "HIL backend")]
+    pub hil_lib: Option<PathBuf>,
     /// HIL: card type (q8_usb, q2_usb, qube_servo3_usb, ...).
     #[arg(
         long,
@@ -411,6 +418,10 @@ pub struct RunArgs {
     /// Test hook: panic in the loop at this sample (after its write).
     #[arg(long, value_name = "K", hide = true)]
     pub inject_panic_at: Option<u64>,
+    /// Test hook (Windows): deliver a console control event, EVENT@SECONDS after the
+    /// start (ctrl-c, ctrl-break, close, logoff, shutdown), as Windows delivers it.
+    #[arg(long, value_name = "EVENT@S", hide = true)]
+    pub inject_console_event: Option<String>,
 }
 
 /// A failure before or around the loop, with its exit code.
@@ -662,6 +673,23 @@ fn build_io(a: &RunArgs) -> Result<Box<dyn JointIo>, Failure> {
     }
 }
 
+/// `--spin-us` / `--no-spin`: the wait's spin setting.
+fn spin_setting(a: &RunArgs, period: f64) -> Result<rt::Spin, Failure> {
+    if a.no_spin {
+        return Ok(rt::Spin::Off);
+    }
+    match a.spin_us {
+        None => Ok(rt::Spin::Auto),
+        Some(us) if us.is_finite() && us >= 0.0 && us * 1e-6 < period => {
+            Ok(rt::Spin::Fixed((us * 1e3).round() as i64))
+        }
+        Some(us) => Err(config(format!(
+            "--spin-us must be >= 0 and below the period ({} us), got {us}",
+            period * 1e6
+        ))),
+    }
+}
+
 /// `--digital-expiration-channels`: `auto`, `none` or a comma-separated list.
 fn digital_channels(card: &str, spec: &str) -> Result<Vec<u32>, Failure> {
     match spec.trim() {
@@ -796,6 +824,9 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
 
     install_logger(a.verbose);
     rt::install_signal_handlers().map_err(other)?;
+    if let Some(spec) = &a.inject_console_event {
+        rt::inject_console_event(spec).map_err(config)?;
+    }
 
     let mut fmu = ControllerFmu::open(&a.fmu).map_err(config)?;
     fmu.set_parameter("sample_period", &format!("{period:e}"))
@@ -822,7 +853,7 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
 
     let mut io = build_io(a)?;
     let backend_name = io.name();
-    let status = !a.quiet && rt::is_tty(2);
+    let status = !a.quiet && rt::stderr_is_tty();
     let (mut sink, writer) = logging::start(&a.log, fmu.output_names(), status).map_err(config)?;
     let mut scope = match &a.scope {
         Some(listen) => Some(start_scope(a, listen, period, &mut fmu)?),
@@ -849,12 +880,16 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
         inject_fmu_nan_at: a.inject_fmu_nan_at,
         inject_panic_at: a.inject_panic_at,
         log_every: a.log_every,
+        spin: spin_setting(a, period)?,
     };
 
     // ---- real-time setup (warnings only)
     if !a.fast && !a.no_rt {
         match rt::setup_realtime(a.priority, a.cpu) {
             Ok(st) => {
+                for c in &st.choices {
+                    out::err(format_args!("flexjoint-run: real time: {c}"));
+                }
                 for w in &st.warnings {
                     out::err(format_args!("warning: {w}"));
                 }
@@ -872,9 +907,20 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
         period,
         match a.duration {
             Some(d) => format!("{d} s"),
-            None => "until SIGINT/SIGTERM/SIGHUP/SIGQUIT".into(),
+            None => format!("until {}", rt::STOP_REQUESTS),
         }
     ));
+    if !a.fast {
+        let (_, sleeper) = rt::Waiter::new(loop_cfg.spin, 0);
+        out::err(format_args!(
+            "flexjoint-run: real time: timer: {sleeper}; {}",
+            match loop_cfg.spin {
+                rt::Spin::Off => "no spin (--no-spin)".to_string(),
+                rt::Spin::Fixed(m) => format!("spin the last {:.1} us (--spin-us)", m as f64 / 1e3),
+                rt::Spin::Auto => "spin before each deadline, the margin learned from the measured wake-up latencies".to_string(),
+            }
+        ));
+    }
     let panics = PanicsHeld::install();
     let (stop, summary) = match io.start() {
         Err(e) => (Err(format!("starting {}: {e}", io.name())), None),
@@ -935,6 +981,9 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     if let Some((_, live)) = scope {
         live.finish(&record.stop.text);
     }
+    // the output is stopped, the log and its summary written: a console-close handler
+    // may return
+    rt::stop_finished();
 
     if let Some(s) = &summary {
         out::out_raw(&s.render(a.fast));
@@ -1089,7 +1138,7 @@ fn check(c: &CheckArgs) -> Result<u8, Failure> {
         io.name(),
         match a.duration {
             Some(d) => format!("{d} s"),
-            None => "until SIGINT/SIGTERM/SIGHUP/SIGQUIT".into(),
+            None => format!("until {}", rt::STOP_REQUESTS),
         }
     ));
     let panics = PanicsHeld::install();
@@ -1103,6 +1152,7 @@ fn check(c: &CheckArgs) -> Result<u8, Failure> {
     let rep = stop_io(io.as_mut(), a.watchdog_timeout);
     drop(io);
     panics.release();
+    rt::stop_finished();
     if !rep.zeroed {
         return Ok(EXIT_TRIP);
     }

@@ -237,6 +237,31 @@ enum Inst {
     },
 }
 
+/// FMI 2.0 on aarch64 Linux: the `fmi` crate loads `binaries/linux64/` there (the
+/// convention of older exporters), where FMI 2.0.4 names the platform tuple folder
+/// `binaries/aarch64-linux/` (and `linux64` means x86_64). An FMU that has the tuple
+/// folder gets that binary put where the crate looks, in the extraction folder only.
+/// Elsewhere nothing to do.
+pub(crate) fn fmi2_platform_tuple_binary(
+    import: &Fmi2Import,
+    model_identifier: &str,
+) -> Result<(), String> {
+    if !(cfg!(target_os = "linux") && cfg!(target_arch = "aarch64")) {
+        return Ok(());
+    }
+    let dir = import.archive_path().join("binaries");
+    let file = format!("{model_identifier}.so");
+    let tuple = dir.join("aarch64-linux").join(&file);
+    if !tuple.is_file() {
+        return Ok(());
+    }
+    let linux64 = dir.join("linux64");
+    std::fs::create_dir_all(&linux64)
+        .and_then(|()| std::fs::copy(&tuple, linux64.join(&file)))
+        .map(|_| ())
+        .map_err(|e| format!("cannot place binaries/aarch64-linux/{file} for loading: {e}"))
+}
+
 /// The controller FMU instance with the value references the loop uses.
 pub struct ControllerFmu {
     inst: Inst,
@@ -272,6 +297,7 @@ impl ControllerFmu {
     fn open2(path: &Path) -> Result<Self, String> {
         let import: Fmi2Import = fmi::import::from_path(path)
             .map_err(|e| format!("cannot import FMU {}: {e}", path.display()))?;
+        fmi2_platform_tuple_binary(&import, MODEL_IDENTIFIER)?;
         let md = import.model_description();
         let cs = md
             .co_simulation

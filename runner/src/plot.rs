@@ -8,7 +8,8 @@
 //! file beside the log ([`crate::sidecar`]), or from `--fmu FILE.fmu`.
 //!
 //! Text needs a TrueType font (plotters' `ab_glyph` backend has none built in):
-//! `--font FILE.ttf`, else DejaVu Sans or Liberation Sans from the usual Debian paths.
+//! `--font FILE.ttf`, else DejaVu Sans or Liberation Sans from the usual Debian paths
+//! (on Windows Arial or Segoe UI).
 //! Without any, the panels are drawn without text (a warning says so).
 
 use std::collections::HashMap;
@@ -100,11 +101,14 @@ impl LogData {
     }
 }
 
-const FONT_CANDIDATES: [&str; 4] = [
+const FONT_CANDIDATES: [&str; 6] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
     "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    // Windows (every edition ships Arial and Segoe UI)
+    "C:\\Windows\\Fonts\\arial.ttf",
+    "C:\\Windows\\Fonts\\segoeui.ttf",
 ];
 
 /// Register a font as "sans-serif"; `Ok(false)` if none was found.

@@ -1,7 +1,7 @@
 //! The fixed-period loop, its safety stops and the run summary.
 //!
-//! Every period `k` (deadline `t0 + k h` on `CLOCK_MONOTONIC`, slept to with
-//! `clock_nanosleep(TIMER_ABSTIME)`):
+//! Every period `k` (deadline `t0 + k h` on the monotonic clock, waited for by
+//! [`rt::Waiter`]: the OS sleep to a margin before the deadline, then a spin):
 //!
 //! 1. read the encoder(s) ([`JointIo::read`]; again if the read stalled past the next
 //!    deadline, see below); check the link / motor angle limits;
@@ -55,7 +55,8 @@ use crate::rt;
 pub enum Stop {
     /// `--duration` reached.
     Completed,
-    /// A stop signal (the signal number: SIGINT, SIGTERM, SIGHUP or SIGQUIT).
+    /// A stop request: a signal on Linux (its number: SIGINT, SIGTERM, SIGHUP or
+    /// SIGQUIT), a console control event on Windows ([`rt::signal_name`]).
     Signal(i32),
     /// A safety trip, with the reason.
     Trip(String),
@@ -65,13 +66,14 @@ pub enum Stop {
 }
 
 impl Stop {
-    /// The process exit code: 0 completed, 3 safety trip, 128 + the signal number for a
-    /// stop signal (129 SIGHUP, 130 SIGINT, 131 SIGQUIT, 143 SIGTERM).
+    /// The process exit code: 0 completed, 3 safety trip, and for a stop request
+    /// [`rt::signal_exit_code`] (Linux: 128 + the signal number, 129 SIGHUP, 130
+    /// SIGINT, 131 SIGQUIT, 143 SIGTERM; Windows: the codes of runner/README.md).
     pub fn exit_code(&self) -> u8 {
         match self {
             Stop::Completed => 0,
             Stop::Trip(_) => 3,
-            Stop::Signal(s) => (128 + s) as u8,
+            Stop::Signal(s) => rt::signal_exit_code(*s),
             Stop::Button => 128 + 2,
         }
     }
@@ -124,6 +126,8 @@ pub struct LoopConfig {
     /// Log every this many periods (`k mod log_every == 0`); 0 = no per-period rows.
     /// The period that trips a safety stop is always logged.
     pub log_every: u64,
+    /// How the wait for each deadline ends (the spin after the OS sleep).
+    pub spin: rt::Spin,
     /// Test hook: make `fmi2DoStep` fail at the first sample `>=` this (a wrong
     /// communication point).
     pub inject_fmu_error_at: Option<u64>,
@@ -171,6 +175,12 @@ pub struct Summary {
     /// logged row with `stop` = 1), otherwise the first period not run (completed: the
     /// duration's periods; a stop signal: the period it arrived before or in).
     pub stop_period: u64,
+    /// What the spin did (real-time runs).
+    pub spin: Option<rt::SpinReport>,
+    /// The loop's wall time, its first deadline to its end (ns).
+    pub wall_ns: i64,
+    /// The loop thread's CPU time over the same span (ns).
+    pub cpu_ns: i64,
 }
 
 impl Summary {
@@ -192,6 +202,9 @@ impl Summary {
             work: Histogram::new(),
             dropped_rows: 0,
             stop_period: 0,
+            spin: None,
+            wall_ns: 0,
+            cpu_ns: 0,
         }
     }
 
@@ -257,6 +270,9 @@ impl Summary {
                 us(self.period_jitter.quantile_ns(0.99)),
                 us(self.period_jitter.max_ns())
             );
+            if let Some(r) = &self.spin {
+                s += &render_spin(r, self.wall_ns, self.cpu_ns);
+            }
         }
         s += &format!(
             "loop work per period p50/p99/max: {:.1} / {:.1} / {:.1} us\n",
@@ -272,6 +288,28 @@ impl Summary {
         }
         s
     }
+}
+
+/// The spin's and the loop thread's CPU cost, as summary lines.
+fn render_spin(r: &rt::SpinReport, wall_ns: i64, cpu_ns: i64) -> String {
+    let pct = |ns: i64| 100.0 * ns as f64 / wall_ns.max(1) as f64;
+    let mut s = match r.spin {
+        rt::Spin::Off => "spin: off (--no-spin)\n".to_string(),
+        spin => format!(
+            "spin: margin {:.1} us ({}), {} spins, {:.1} % of the wall time spinning; OS sleep past the deadline {} time(s)\n",
+            r.margin_ns as f64 / 1000.0,
+            if spin == rt::Spin::Auto {
+                "learned"
+            } else {
+                "--spin-us"
+            },
+            r.spins,
+            pct(r.spin_ns),
+            r.late_sleeps
+        ),
+    };
+    s += &format!("loop thread CPU: {:.1} % of one core\n", pct(cpu_ns));
+    s
 }
 
 /// Run the loop until the duration, a signal or a trip. The I/O must have been
@@ -294,9 +332,28 @@ pub fn run_with(
     hook: Option<&mut dyn PeriodHook>,
 ) -> (Stop, Summary) {
     let mut sum = Summary::new();
-    let stop = run_inner(cfg, fmu, io, log, &mut sum, hook);
+    let h_ns = (cfg.period * 1e9).round() as i64;
+    let cpu0 = rt::thread_cpu_ns();
+    let mut clock = Clock {
+        waiter: rt::Waiter::new(cfg.spin, h_ns).0,
+        // first deadline: two periods from now, so the setup does not count as latency
+        t0: rt::now_ns() + 2 * h_ns,
+    };
+    let stop = run_inner(cfg, fmu, io, log, &mut sum, hook, &mut clock);
     sum.dropped_rows = log.dropped();
+    sum.wall_ns = rt::now_ns() - clock.t0;
+    sum.cpu_ns = rt::thread_cpu_ns() - cpu0;
+    if !cfg.fast {
+        sum.spin = Some(clock.waiter.report());
+    }
     (stop, sum)
+}
+
+/// The loop's deadlines: the first one, `t0` (ns on the monotonic clock), and the
+/// waiter that sleeps and spins to each.
+struct Clock {
+    waiter: rt::Waiter,
+    t0: i64,
 }
 
 fn run_inner(
@@ -306,7 +363,9 @@ fn run_inner(
     log: &mut LogSink,
     sum: &mut Summary,
     mut hook: Option<&mut dyn PeriodHook>,
+    clock: &mut Clock,
 ) -> Stop {
+    let t0 = clock.t0;
     let h = cfg.period;
     let h_ns = (h * 1e9).round() as i64;
     let n_out = fmu.output_names().len();
@@ -314,8 +373,6 @@ fn run_inner(
     let mut consecutive = 0u32;
     let mut fmu_error_injected = false;
     let mut nan_injected = false;
-    // first deadline: two periods from now, so the setup does not count as latency
-    let t0 = rt::now_ns() + 2 * h_ns;
     let mut prev_wake: Option<i64> = None;
     // the sample index of the next period; the FMU's time is always k h here
     let mut k: u64 = 0;
@@ -334,16 +391,9 @@ fn run_inner(
         let wake = if cfg.fast {
             rt::now_ns()
         } else {
-            loop {
-                rt::sleep_until(deadline);
-                let now = rt::now_ns();
-                if now >= deadline {
-                    break now;
-                }
-                // woken early by a signal
-                if let Some(stop) = stop_request(&hook) {
-                    return stop;
-                }
+            match clock.waiter.wait_until(deadline) {
+                rt::Wake::At(now) => now,
+                rt::Wake::Stopped(sig) => return Stop::Signal(sig),
             }
         };
         // The period's log row, filled in as the period goes (NaN = not reached).

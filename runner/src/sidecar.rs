@@ -282,7 +282,7 @@ impl StopRecord {
             Ok(Stop::Completed) => (StopKind::Completed, "completed".to_string(), None),
             Ok(Stop::Signal(s)) => (
                 StopKind::Signal,
-                format!("{} (signal {s})", crate::rt::signal_name(*s)),
+                crate::rt::stop_description(*s),
                 Some(*s),
             ),
             Ok(Stop::Trip(r)) => (StopKind::Trip, format!("SAFETY TRIP: {r}"), None),

@@ -95,6 +95,7 @@ impl Fmu {
             )
         })?;
         let model_identifier = cs.model_identifier.clone();
+        crate::fmu::fmi2_platform_tuple_binary(&import, &model_identifier)?;
         let can_get_and_set_fmu_state = cs.can_get_and_set_fmu_state == Some(true);
         let vars: Vec<Var> = md
             .model_variables

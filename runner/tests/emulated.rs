@@ -51,6 +51,13 @@ fn bad_usage_and_configuration_exit_2() {
         (vec!["--backend", "bogus"], "invalid value"),
         (vec!["--disturbance", "x"], "bad disturbance"),
         (vec!["--no-such-flag"], "unexpected argument"),
+        (vec!["--spin-us", "1000"], "below the period"),
+        (vec!["--spin-us=-5"], "--spin-us must be >= 0"),
+        (vec!["--spin-us", "50", "--no-spin"], "cannot be used with"),
+        (
+            vec!["--inject-console-event", "close@0.1"],
+            "Windows test hook",
+        ),
     ];
     for (args, expect) in cases {
         let mut c = runner();
@@ -433,5 +440,35 @@ fn the_fmi3_controller_gives_the_fmi2_log_bit_for_bit() {
     assert_eq!(rb.len(), 5000);
     for (k, (x, y)) in ra.iter().zip(&rb).enumerate() {
         assert_eq!(x, y, "period {k}");
+    }
+}
+
+#[test]
+fn the_summary_reports_the_spin_setting_and_its_cpu_cost() {
+    // (what the spin achieves is measured, not asserted: runner/README.md, "Measured on
+    // this machine"; here only that each setting is the one in force and reported)
+    let dir = tmp("spin");
+    let fmu = controller_fmu();
+    for (args, expect) in [
+        (vec!["--no-spin"], "spin: off (--no-spin)"),
+        (
+            vec!["--spin-us", "200"],
+            "spin: margin 200.0 us (--spin-us)",
+        ),
+        (vec![], "(learned)"),
+    ] {
+        let mut c = runner();
+        c.arg("--fmu")
+            .arg(&fmu)
+            .arg("--log")
+            .arg(dir.join("log.csv"))
+            .args(["--duration", "0.3", "--quiet", "--no-rt"])
+            .args(["--max-overruns", "100000", "--max-skip", "100000"])
+            .args(&args);
+        let (code, out, err) = text(&output(c));
+        assert_eq!(code, 0, "{args:?}: {out}\n{err}");
+        assert!(out.contains(expect), "{args:?}: `{expect}` not in {out}");
+        assert!(out.contains("loop thread CPU: "), "{out}");
+        assert!(err.contains("real time: timer: clock_nanosleep"), "{err}");
     }
 }

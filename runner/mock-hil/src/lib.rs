@@ -285,8 +285,10 @@ impl Mock {
         let n = line.len().min(STATE_WIDTH - 1);
         buf[..n].copy_from_slice(&line.as_bytes()[..n]);
         buf[STATE_WIDTH - 1] = b'\n';
-        use std::os::unix::fs::FileExt;
-        let _ = f.write_at(&buf, 0);
+        #[cfg(unix)]
+        let _ = std::os::unix::fs::FileExt::write_at(f, &buf, 0);
+        #[cfg(windows)]
+        let _ = std::os::windows::fs::FileExt::seek_write(f, &buf, 0);
     }
 
     fn log(&mut self, line: &str) {

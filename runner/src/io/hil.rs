@@ -1,5 +1,7 @@
-//! Quanser HIL hardware through Quanser's HIL C API, loaded at run time with
-//! `dlopen` (`libhil.so`; proprietary, never linked or vendored).
+//! Quanser HIL hardware through Quanser's HIL C API, loaded at run time (`dlopen` of
+//! `libhil.so` on Linux, `LoadLibraryExW` of `hil.dll` on Windows; proprietary, never
+//! linked or vendored). Without `--hil-lib` the library is looked for where Quanser's
+//! installers put it ([`default_libraries`]).
 //!
 //! The API subset and the start/stop sequence follow Quanser's own generated
 //! controllers: `hil_open` -> `hil_set_card_specific_options` -> `hil_watchdog_clear`
@@ -101,16 +103,54 @@ pub const REQUIRED_SYMBOLS: [&str; 13] = [
     "hil_watchdog_clear",
 ];
 
-impl Api {
-    fn load(path: &PathBuf) -> Result<Api, String> {
+/// The libraries tried, in order, when `--hil-lib` is not given. Linux: `libhil.so`
+/// through the loader path (`LD_LIBRARY_PATH`, `/etc/ld.so.conf`: where the HIL SDK's
+/// installer registers it). Windows: `hil.dll` through the DLL search order (the
+/// folder of the .exe, System32, `PATH`: the Quanser SDK and QUARC installers put
+/// their DLLs on the system path), then the `bin` folders under `%QSDK_DIR%` and
+/// `%QUARC_DIR%` (the environment variables those installers set).
+pub fn default_libraries() -> Vec<PathBuf> {
+    #[cfg(windows)]
+    {
+        let mut v = vec![PathBuf::from("hil.dll")];
+        for var in ["QSDK_DIR", "QUARC_DIR"] {
+            if let Some(dir) = std::env::var_os(var) {
+                let dir = PathBuf::from(dir);
+                for sub in ["bin\\win64", "bin"] {
+                    v.push(dir.join(sub).join("hil.dll"));
+                }
+            }
+        }
+        v
+    }
+    #[cfg(not(windows))]
+    {
+        vec![PathBuf::from("libhil.so")]
+    }
+}
+
+/// Load the first of `candidates` that loads (the last error of each is reported).
+fn load_library(candidates: &[PathBuf]) -> Result<(Library, PathBuf), String> {
+    let mut tried = Vec::new();
+    for path in candidates {
         // SAFETY: loading a shared library runs its initializers; the user names the
-        // library (Quanser's libhil.so or a test double implementing the same ABI).
-        let lib = unsafe { Library::new(path) }.map_err(|e| {
-            format!(
-                "cannot load the HIL library `{}`: {e} (install Quanser's HIL SDK / QUARC runtime, or pass --hil-lib PATH)",
-                path.display()
-            )
-        })?;
+        // library (Quanser's libhil.so / hil.dll or a test double implementing the same
+        // ABI), or it is the one Quanser's installer put on the system's search path.
+        match unsafe { Library::new(path) } {
+            Ok(lib) => return Ok((lib, path.clone())),
+            Err(e) => tried.push(format!("`{}`: {e}", path.display())),
+        }
+    }
+    Err(format!(
+        "cannot load the HIL library ({}) (install Quanser's HIL SDK / QUARC runtime, or pass --hil-lib PATH)",
+        tried.join("; ")
+    ))
+}
+
+impl Api {
+    fn load(candidates: &[PathBuf]) -> Result<(Api, PathBuf), String> {
+        let (lib, path) = load_library(candidates)?;
+        let path = &path;
         macro_rules! sym {
             ($name:literal, $ty:ty) => {{
                 // SAFETY: the symbol has this C signature in Quanser's hil.h.
@@ -149,7 +189,7 @@ impl Api {
                 .map(|s| *s),
             lib: ManuallyDrop::new(lib),
         };
-        Ok(api)
+        Ok((api, path.clone()))
     }
 }
 
@@ -167,8 +207,9 @@ pub enum LinkEncoder {
 /// Options of the HIL backend.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HilConfig {
-    /// The library to `dlopen` (a bare name goes through the loader path).
-    pub lib: PathBuf,
+    /// The library to load (a bare name goes through the loader path); `None`: the
+    /// first of [`default_libraries`] that loads.
+    pub lib: Option<PathBuf>,
     /// Card type (`q8_usb`, `q2_usb`, `qube_servo3_usb`, ...).
     pub card_type: String,
     /// Card identifier (`0`).
@@ -266,6 +307,8 @@ impl HilConfig {
 /// The HIL backend.
 pub struct Hil {
     api: Api,
+    /// The library loaded.
+    lib_path: PathBuf,
     cfg: HilConfig,
     card: Card,
     watchdog_started: bool,
@@ -292,13 +335,18 @@ impl std::fmt::Debug for Hil {
 impl Hil {
     /// Load the library and resolve the API (no card is opened yet).
     pub fn new(cfg: HilConfig) -> Result<Self, String> {
-        let api = Api::load(&cfg.lib)?;
+        let candidates = match &cfg.lib {
+            Some(p) => vec![p.clone()],
+            None => default_libraries(),
+        };
+        let (api, lib_path) = Api::load(&candidates)?;
         let (channels, n_enc) = match cfg.motor_encoder {
             Some((m, _)) => ([cfg.encoder_channel, m], 2),
             None => ([cfg.encoder_channel, 0], 1),
         };
         Ok(Hil {
             api,
+            lib_path,
             cfg,
             card: std::ptr::null_mut(),
             watchdog_started: false,
@@ -398,7 +446,7 @@ impl Hil {
             let f = self.api.watchdog_set_digital_expiration_state.ok_or_else(|| {
                 IoError(format!(
                     "`{}` has no symbol hil_watchdog_set_digital_expiration_state, needed for the {} card",
-                    self.cfg.lib.display(),
+                    self.lib_path.display(),
                     self.cfg.card_type
                 ))
             })?;
