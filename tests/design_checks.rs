@@ -7,7 +7,9 @@
 //!   propagation of `closed_loop_matrix` state for state;
 //! - a constant input perturbation is estimated exactly by r >= 1, not by r = 0;
 //! - every refusal (each `DesignError` variant, each `validate` branch, the
-//!   configuration errors) with its full message.
+//!   configuration errors) with its full message;
+//! - `Design::retuned` (the FMU's check of a tuned `k`) gives what the whole design
+//!   gives, value for value and refusal for refusal.
 
 use nalgebra::{Complex, DVector};
 use udesmc::config::Config;
@@ -1140,4 +1142,46 @@ fn reports_of_the_shipped_configurations_name_their_checks() {
             "{text}"
         );
     }
+}
+
+#[test]
+fn retuned_is_the_whole_design_of_the_retuned_spec() {
+    let mut refused = 0;
+    for (cfg, r) in [(QUANSER, 1), (QUANSER, 0), (TABLE1, 2)] {
+        let base = shipped(cfg, r);
+        let d = design::design(&base).unwrap();
+        for k in [
+            1e-3,
+            0.5,
+            10.0,
+            20.0,
+            50.0,
+            1e3,
+            1e4,
+            1e5,
+            0.0,
+            -1.0,
+            f64::NAN,
+        ] {
+            for (lo, hi) in [(-0.94, 0.94), (-0.5, 0.3), (0.4, 0.3)] {
+                let s = DesignSpec {
+                    k: vec![k],
+                    u_min: vec![lo],
+                    u_max: vec![hi],
+                    ..base.clone()
+                };
+                // Debug: every field, NaN and -0.0 included, and the refusal's message
+                let whole = format!("{:?}", design::design(&s));
+                assert_eq!(format!("{:?}", d.retuned(&s)), whole, "k = {k}, {lo}..{hi}");
+                if matches!(
+                    design::design(&s),
+                    Err(DesignError::SampledDataUnstable { .. })
+                ) {
+                    refused += 1;
+                }
+            }
+        }
+    }
+    // the closed-loop check itself refused some k (not only the specification checks)
+    assert!(refused > 0, "no k made the sampled-data loop unstable");
 }

@@ -572,6 +572,40 @@ pub fn design(spec: &DesignSpec) -> Result<Design, DesignError> {
     Ok(d)
 }
 
+impl Design {
+    /// The design of `spec`, a specification that differs from this design's own at most
+    /// in the tunable parameters `k`, `u_min`, `u_max`: exactly what [`design`] returns
+    /// for `spec` (the same value bit for bit, or the same refusal), computing again
+    /// only what depends on them: the specification's checks, `k_sigma = (B^T B)^-1 k`
+    /// of the sliding-mode law (45) and the sampled-data closed-loop check. The
+    /// observer, the discretized models and the Section 6 certificates do not depend on
+    /// `k` or the limits and are this design's. (The controller FMU checks a `k` tuned
+    /// during a run with this.)
+    pub fn retuned(&self, spec: &DesignSpec) -> Result<Design, DesignError> {
+        debug_assert!(
+            DesignSpec {
+                k: self.spec.k.clone(),
+                u_min: self.spec.u_min.clone(),
+                u_max: self.spec.u_max.clone(),
+                ..spec.clone()
+            } == self.spec,
+            "retuned: the specification differs in more than k, u_min, u_max"
+        );
+        validate(spec)?;
+        let mut d = self.clone();
+        d.spec = spec.clone();
+        d.k_sigma = &d.btb_inv * Mat::from_diagonal(&nalgebra::DVector::from_vec(spec.k.clone()));
+        let rho = linalg::spectral_radius(&closed_loop_matrix(&d));
+        d.closed_loop_spectral_radius = rho;
+        if !(rho < 1.0) {
+            return Err(DesignError::SampledDataUnstable {
+                spectral_radius: rho,
+            });
+        }
+        Ok(d)
+    }
+}
+
 fn placement_error(r: usize, dim: usize) -> impl Fn(linalg::PlacementError) -> DesignError {
     move |e| match e {
         linalg::PlacementError::Uncontrollable { rank, .. } => {

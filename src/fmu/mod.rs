@@ -69,6 +69,9 @@ pub struct ControllerFmu {
     table: Arc<Table>,
     params: Params,
     ctrl: Option<Box<Controller>>,
+    /// The design `ctrl` came from (with it: `Some` once designed), for the check of a
+    /// tunable `k` ([`design::Design::retuned`]).
+    design: Option<Arc<design::Design>>,
     y: [f64; MAX_P],
     u_m: [f64; MAX_M],
     held_u: [f64; MAX_M],
@@ -103,6 +106,7 @@ impl ControllerFmu {
             table,
             params,
             ctrl: None,
+            design: None,
             y: [0.0; MAX_P],
             u_m: [0.0; MAX_M],
             held_u: [0.0; MAX_M],
@@ -265,8 +269,13 @@ impl ControllerFmu {
                     p.k[*k] = v;
                 }
             }
-            design::design(&p.spec()?)
-                .map_err(|e| format!("the design refuses k = {:?}: {e}", p.k))?;
+            // the parameters other than the tunables are those of the design in force
+            let spec = p.spec()?;
+            match &self.design {
+                Some(d) => d.retuned(&spec),
+                None => design::design(&spec),
+            }
+            .map_err(|e| format!("the design refuses k = {:?}: {e}", p.k))?;
         }
         Ok(())
     }
@@ -525,6 +534,7 @@ impl Model for ControllerFmu {
         let d = design::design(&spec).map_err(|e| e.to_string())?;
         log.info("logDesign", &design::report::render(&d));
         self.ctrl = Some(Box::new(Controller::new(&d)));
+        self.design = Some(Arc::new(d));
         self.held_u = [0.0; MAX_M];
         self.next_sample = 0.0;
         self.time = self.t_start;
@@ -693,7 +703,7 @@ impl Model for ControllerFmu {
             ));
         }
         out.next_sample = next_sample as f64;
-        out.ctrl = if r.bool("designed")? {
+        (out.ctrl, out.design) = if r.bool("designed")? {
             // the gains are a deterministic function of the parameters: design again
             let spec = out.params.spec()?;
             let d = design::design(&spec)
@@ -704,9 +714,9 @@ impl Model for ControllerFmu {
             c.state.w = w;
             fill(&mut c.state.z_hat, r.f64s("z_hat")?, "z_hat")?;
             fill(&mut c.state.x_m, r.f64s("x_m")?, "x_m")?;
-            Some(Box::new(c))
+            (Some(Box::new(c)), Some(Arc::new(d)))
         } else {
-            None
+            (None, None)
         };
         r.finish()?;
         Ok(out)
