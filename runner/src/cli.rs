@@ -3,7 +3,7 @@
 //! zeroed at the stop), 128 + signal number for a stop signal (129 SIGHUP, 130 SIGINT,
 //! 131 SIGQUIT, 143 SIGTERM), 2 bad usage or configuration, 1 anything else.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -501,7 +501,7 @@ impl log::Log for StderrLog {
     }
 
     fn log(&self, r: &log::Record) {
-        if self.enabled(r.metadata()) {
+        if self.enabled(r.metadata()) && !crate::fmu::capture_message(r.args()) {
             // called from the FMU's C logger callback: must not panic
             out::err(format_args!("FMU {}: {}", r.level(), r.args()));
         }
@@ -797,14 +797,7 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     install_logger(a.verbose);
     rt::install_signal_handlers().map_err(other)?;
 
-    let mut fmu = ControllerFmu::open(&a.fmu).map_err(config)?;
-    fmu.set_parameter("sample_period", &format!("{period:e}"))
-        .map_err(config)?;
-    for (n, v) in &sets {
-        fmu.set_parameter(n, v).map_err(config)?;
-    }
-    fmu.initialize(0.0)
-        .map_err(|e| config(format!("the FMU refused the configuration: {e}")))?;
+    let mut fmu = configured_fmu(&a.fmu, period, &sets).map_err(config)?;
     for name in ["u_min", "u_max"] {
         let v = fmu.get_real_by_name(name).unwrap_or(f64::NAN);
         if v.abs() > a.max_current {
@@ -825,7 +818,7 @@ fn run(a: &RunArgs) -> Result<u8, Failure> {
     let status = !a.quiet && rt::is_tty(2);
     let (mut sink, writer) = logging::start(&a.log, fmu.output_names(), status).map_err(config)?;
     let mut scope = match &a.scope {
-        Some(listen) => Some(start_scope(a, listen, period, &mut fmu)?),
+        Some(listen) => Some(start_scope(a, listen, period, &sets, &mut fmu)?),
         None => None,
     };
     sidecar::remove_stale(&a.log).map_err(config)?;
@@ -1001,12 +994,31 @@ fn exit_code(stop: &Result<Stop, String>, rep: &StopReport, log_ok: bool) -> u8 
     }
 }
 
-/// `--scope`: the tunables checked against the FMU and `--max-current`, the server
-/// started and its URL printed.
+/// The controller FMU at `path` opened, its sample period and the `--set` values `sets`
+/// set, and initialized (the design runs here): the run's instance, and the live scope's
+/// check instance, configured by the same steps.
+fn configured_fmu(
+    path: &Path,
+    period: f64,
+    sets: &[(String, String)],
+) -> Result<ControllerFmu, String> {
+    let mut fmu = ControllerFmu::open(path)?;
+    fmu.set_parameter("sample_period", &format!("{period:e}"))?;
+    for (n, v) in sets {
+        fmu.set_parameter(n, v)?;
+    }
+    fmu.initialize(0.0)
+        .map_err(|e| format!("the FMU refused the configuration: {e}"))?;
+    Ok(fmu)
+}
+
+/// `--scope`: the tunables checked against the FMU and `--max-current`, the check
+/// instance started (when anything is tunable), the server started and its URL printed.
 fn start_scope(
     a: &RunArgs,
     listen: &str,
     period: f64,
+    sets: &[(String, String)],
     fmu: &mut ControllerFmu,
 ) -> Result<(ScopeHook, LiveScope), Failure> {
     if a.fast {
@@ -1028,9 +1040,16 @@ fn start_scope(
         tunables,
         u_limits,
     };
+    let shadow = if opts.tunables.is_empty() {
+        None
+    } else {
+        let (path, sets) = (a.fmu.clone(), sets.to_vec());
+        let make = move || configured_fmu(&path, period, &sets);
+        Some(crate::scope::shadow::Shadow::start(make).map_err(config)?)
+    };
     let tune_log = crate::scope::collector::tune_log_path(&a.log);
     let (hook, live) =
-        crate::scope::start_live(opts, &tune_log, Default::default()).map_err(config)?;
+        crate::scope::start_live(opts, shadow, &tune_log, Default::default()).map_err(config)?;
     out::err(format_args!("flexjoint-run: scope at {}", live.url()));
     Ok((hook, live))
 }

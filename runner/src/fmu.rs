@@ -147,6 +147,36 @@ pub struct VarInfo {
     pub tunable: bool,
 }
 
+thread_local! {
+    /// This thread's FMU messages while [`capture_messages`] runs (`None`: not capturing).
+    static CAPTURED: std::cell::RefCell<Option<Vec<String>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` with the FMU messages logged on this thread (through the `log` backend's
+/// [`capture_message`]) kept instead of printed: `f`'s result and the messages. Used off
+/// the real-time thread, where the FMU's reason for a refusal is wanted as text.
+pub fn capture_messages<R>(f: impl FnOnce() -> R) -> (R, Vec<String>) {
+    CAPTURED.with(|c| *c.borrow_mut() = Some(Vec::new()));
+    let r = f();
+    let messages = CAPTURED.with(|c| c.borrow_mut().take()).unwrap_or_default();
+    (r, messages)
+}
+
+/// For the `log` backends: keep `message` if this thread is inside
+/// [`capture_messages`] (then `true`: do not print it). Allocation-free when it is not.
+pub fn capture_message(message: &std::fmt::Arguments<'_>) -> bool {
+    CAPTURED.with(|c| match c.try_borrow_mut() {
+        Ok(mut c) => match c.as_mut() {
+            Some(v) => {
+                v.push(message.to_string());
+                true
+            }
+            None => false,
+        },
+        Err(_) => false,
+    })
+}
+
 /// Status of an FMU call: `Ok` only for `fmi2OK` (a warning counts as a failure).
 fn strict(call: &str, r: Result<Fmi2Res, Fmi2Error>) -> Result<(), String> {
     match r {
@@ -567,6 +597,28 @@ impl ControllerFmu {
                 "fmi3SetFloat64",
                 fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]),
             ),
+        }
+    }
+
+    /// [`Self::set_tunable`] for the real-time thread: allocation-free on every path
+    /// (the refusal is a fixed text; the FMU's own message went to the log). The live
+    /// scope checks every value on a second instance first
+    /// ([`crate::scope::shadow::Shadow`]), so a refusal here means the two disagree.
+    pub fn set_tunable_in_loop(&mut self, vr: u32, x: f64) -> Result<(), &'static str> {
+        let ok = match &mut self.inst {
+            Inst::V2 { inst, .. } => matches!(inst.set_real(&[vr], &[x]), Ok(Fmi2Res::OK)),
+            Inst::V3 { inst, .. } => matches!(
+                fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]),
+                Ok(Fmi3Res::OK)
+            ),
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(match self.inst {
+                Inst::V2 { .. } => "fmi2SetReal was not fmi2OK in the loop",
+                Inst::V3 { .. } => "fmi3SetFloat64 was not fmi3OK in the loop",
+            })
         }
     }
 

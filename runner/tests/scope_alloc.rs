@@ -1,8 +1,9 @@
 //! The real-time thread allocates nothing for the live scope: the loop run with the
-//! scope's hook (a page's stream open, a tuning request applied in the loop) makes
-//! exactly as many allocations on the loop's thread as the loop without it, and a run
-//! three times as long makes no more (nothing per period). Counted by a global
-//! allocator on the loop's thread only.
+//! scope's hook (a page's stream open, tuning requests applied in the loop, one the FMU
+//! refuses) makes exactly as many allocations on the loop's thread as the loop without
+//! it, and a run three times as long makes no more (nothing per period). Counted by a
+//! global allocator on the loop's thread only (the FMU's own allocations, such as the
+//! design a new `k` runs, are its library's and not counted: runner/README.md).
 
 mod common;
 
@@ -18,7 +19,41 @@ use flexjoint_run::io::JointIo;
 use flexjoint_run::io::emulated::{Disturbance, Emulated, EmulatedConfig};
 use flexjoint_run::logging;
 use flexjoint_run::runloop::{self, LoopConfig, PeriodHook, Stop};
+use flexjoint_run::scope::shadow::Shadow;
 use flexjoint_run::scope::{self, LiveOptions, tune};
+
+/// The `log` backend of the runner's binary as far as the check instance needs it: the
+/// FMU's messages captured on the thread that asks for them.
+struct Capture;
+
+impl log::Log for Capture {
+    fn enabled(&self, _: &log::Metadata) -> bool {
+        true
+    }
+    fn log(&self, r: &log::Record) {
+        flexjoint_run::fmu::capture_message(r.args());
+    }
+    fn flush(&self) {}
+}
+
+static CAPTURE: Capture = Capture;
+
+fn configured() -> Result<ControllerFmu, String> {
+    let mut fmu = ControllerFmu::open(&common::controller_fmu())?;
+    fmu.set_parameter("sample_period", "1e-3")?;
+    fmu.initialize(0.0)?;
+    Ok(fmu)
+}
+
+fn post(addr: std::net::SocketAddr, token: &str, body: &str) -> String {
+    http(
+        addr,
+        &format!(
+            "POST /api/tune?token={token} HTTP/1.1\r\nHost: {addr}\r\nOrigin: http://{addr}\r\nConnection: close\r\nContent-Length: {}\r\n\r\n{body}",
+            body.len()
+        ),
+    )
+}
 
 struct Counting;
 
@@ -76,12 +111,11 @@ fn http(addr: std::net::SocketAddr, req: &str) -> String {
 }
 
 /// One real-time run of `periods` (1 kHz, emulated joint); with the scope, a page's
-/// stream is open and a `u_max` change is queued before the loop starts (so the loop
-/// applies it at period 0). Returns the loop's allocations and the tuning log.
+/// stream is open, and before the loop starts a `u_max` change and a `k` change are
+/// queued (the loop applies them at periods 0 and 1) and a `u_min` above `u_max` is
+/// refused by the check instance. Returns the loop's allocations and the tuning log.
 fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
-    let mut fmu = ControllerFmu::open(&common::controller_fmu()).unwrap();
-    fmu.set_parameter("sample_period", "1e-3").unwrap();
-    fmu.initialize(0.0).unwrap();
+    let mut fmu = configured().unwrap();
     let mut io = Emulated::new(EmulatedConfig {
         params: JointParams::quanser_2dsfj(),
         encoder_counts: 4096,
@@ -112,7 +146,8 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
     let mut scope = None;
     let mut reader = None;
     if with_scope {
-        let tunables = tune::tunables(&["u_max=0.1..0.94".to_string()], &mut fmu, 1.0).unwrap();
+        let limits = ["u_max=0.1..0.94", "u_min=-0.94..0.94", "k=1..50"].map(String::from);
+        let tunables = tune::tunables(&limits, &mut fmu, 1.0).unwrap();
         let opts = LiveOptions {
             listen: "127.0.0.1:0".parse().unwrap(),
             period: 1e-3,
@@ -121,17 +156,21 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
             u_limits: (-0.94, 0.94),
         };
         let tune_log = dir.join(format!("run-{periods}.tune.csv"));
-        let (hook, live) = scope::start_live(opts, &tune_log, Default::default()).unwrap();
+        let shadow = Shadow::start(configured).unwrap();
+        let (hook, live) =
+            scope::start_live(opts, Some(shadow), &tune_log, Default::default()).unwrap();
         let addr = live.addr();
         let token = live.url().rsplit("token=").next().unwrap().to_string();
-        let body = r#"{"name":"u_max","value":0.5}"#;
-        let r = http(
-            addr,
-            &format!(
-                "POST /api/tune?token={token} HTTP/1.1\r\nHost: {addr}\r\nOrigin: http://{addr}\r\nConnection: close\r\nContent-Length: {}\r\n\r\n{body}",
-                body.len()
-            ),
+        let r = post(addr, &token, r#"{"name":"u_max","value":0.5}"#);
+        assert!(r.starts_with("HTTP/1.1 202"), "{r}");
+        // the check instance has u_max = 0.5 already: the FMU's own reason, at once
+        let r = post(addr, &token, r#"{"name":"u_min","value":0.6}"#);
+        assert!(r.starts_with("HTTP/1.1 422"), "{r}");
+        assert!(
+            r.contains("refused by the FMU: ") && r.contains("must be below u_max[1] = 0.5"),
+            "{r}"
         );
+        let r = post(addr, &token, r#"{"name":"k","value":20}"#);
         assert!(r.starts_with("HTTP/1.1 202"), "{r}");
         // a page's stream, read as it comes
         let mut s = TcpStream::connect(addr).unwrap();
@@ -172,6 +211,8 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
 #[test]
 fn the_loop_allocates_nothing_for_the_scope() {
     let _rt = common::rt_lock();
+    log::set_logger(&CAPTURE).unwrap();
+    log::set_max_level(log::LevelFilter::Warn);
     let dir = common::tmp("scope-alloc");
     let (without, _) = run(300, false, &dir);
     let (with, log) = run(300, true, &dir);
@@ -181,9 +222,32 @@ fn the_loop_allocates_nothing_for_the_scope() {
     );
     assert_eq!(with, without, "the scope allocated on the loop's thread");
     assert_eq!(longer, with, "allocations grow with the periods");
+    eprintln!("tuning log:\n{log}");
     for l in [&log, &log3] {
-        let row = l.lines().nth(1).unwrap_or_default();
-        assert!(row.starts_with("0,0,u_max,0.5,applied,1"), "{l}");
+        // k,t,name,value,status,request,apply_us,reason; the refusal is logged when the
+        // scope thread drains it, before or after the loop's first outcome
+        let rows: Vec<&str> = l.lines().skip(1).collect();
+        assert_eq!(rows.len(), 3, "{l}");
+        let applied: Vec<&str> = rows
+            .iter()
+            .copied()
+            .filter(|r| r.contains(",applied,"))
+            .collect();
+        assert!(applied[0].starts_with("0,0,u_max,0.5,applied,1,"), "{l}");
+        assert!(applied[1].starts_with("1,0.001,k,20,applied,3,"), "{l}");
+        for a in &applied {
+            // how long the FMU took to take the value in the loop (us)
+            let us: f64 = a.split(',').nth(6).unwrap().parse().unwrap();
+            assert!(us > 0.0, "{a}");
+        }
+        let refused = rows.iter().find(|r| r.contains(",refused,")).unwrap();
+        let f: Vec<&str> = refused.splitn(8, ',').collect();
+        assert_eq!(
+            (f[2], f[3], f[5], f[6]),
+            ("u_min", "0.6", "2", ""),
+            "{refused}"
+        );
+        assert!(f[7].contains("must be below u_max[1] = 0.5"), "{refused}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

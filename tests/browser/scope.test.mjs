@@ -155,8 +155,11 @@ async function main() {
     await page.waitForFunction(() => document.querySelector('#tune-status').dataset.status === 'refused'
       && document.querySelector('#tune-status').textContent.includes('by the FMU'));
     const refused = await page.evaluate(() => ({ ...document.querySelector('#tune-status').dataset }));
+    const why = await page.textContent('#tune-status');
+    check(why.includes('must be below u_max[1] = 0.3'), `the FMU's own reason is shown: ${why}`);
     check((await page.textContent('#now-u_min')).includes('-0.94'), 'u_min = 0.4 refused by the FMU: u_min still -0.94');
-    check((await page.locator('#events tr.refused').count()) >= 1, 'the refusal is in the events table');
+    await page.waitForFunction((id) => document.querySelector(`#events tr.refused[data-id="${id}"]`), refused.id);
+    check(true, `the refusal (request ${refused.id}) is in the events table`);
 
     // let the reference step down and up again under the new limit (its period is 4 s)
     await page.waitForFunction((k) => window.scope.lastK > k + 4500, K);

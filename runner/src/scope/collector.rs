@@ -18,6 +18,7 @@ use serde_json::{Value, json};
 use tokio::sync::broadcast;
 
 use super::hook::{Sample, ScopeEnds, TuneOutcome, TuneRequest};
+use super::shadow::Shadow;
 use super::tune::Tunable;
 
 /// Seconds of samples a tab that connects gets at once (the page's rolling window).
@@ -122,6 +123,13 @@ pub struct Shared {
     pub streams_ended: AtomicUsize,
     /// The run has ended (no more events after `end`).
     pub ended: AtomicBool,
+    /// The check instance (`None`: nothing is tunable).
+    pub shadow: Option<Shadow>,
+    /// Requests the check instance refused (they never reached the loop), for this
+    /// thread to log and announce as it does the loop's outcomes.
+    pub refusals: Mutex<Vec<TuneOutcome>>,
+    /// Held by a tuning request from its check to its place in the queue.
+    pub tune_order: tokio::sync::Mutex<()>,
 }
 
 impl std::fmt::Debug for Shared {
@@ -158,11 +166,12 @@ pub fn tune_log_path(log: &Path) -> PathBuf {
 pub fn start(
     ends: ScopeEnds,
     info: Info,
+    shadow: Option<Shadow>,
     tune_log: &Path,
 ) -> Result<(Arc<Shared>, Collector), String> {
     let mut file = File::create(tune_log)
         .map_err(|e| format!("cannot create the tuning log {}: {e}", tune_log.display()))?;
-    writeln!(file, "k,t,name,value,status,request,reason")
+    writeln!(file, "k,t,name,value,status,request,apply_us,reason")
         .map_err(|e| format!("cannot write the tuning log {}: {e}", tune_log.display()))?;
     let ScopeEnds {
         samples,
@@ -181,6 +190,9 @@ pub fn start(
         streams: AtomicUsize::new(0),
         streams_ended: AtomicUsize::new(0),
         ended: AtomicBool::new(false),
+        shadow,
+        refusals: Mutex::new(Vec::new()),
+        tune_order: tokio::sync::Mutex::new(()),
     });
     let finish = Arc::new(Mutex::new(None));
     let (s2, f2) = (shared.clone(), finish.clone());
@@ -302,11 +314,21 @@ fn run(
             drop(recent);
             let _ = shared.events.send(("data", data));
         }
-        while let Ok(o) = outcomes.pop() {
+        let refused =
+            std::mem::take(&mut *shared.refusals.lock().unwrap_or_else(|e| e.into_inner()));
+        let from_loop = std::iter::from_fn(|| outcomes.pop().ok());
+        for o in refused.into_iter().chain(from_loop) {
+            if o.result.is_err() && o.apply_ns.is_some() {
+                // the loop refused what the check instance accepted: put the value in
+                // force back there
+                if let Some(sh) = &shared.shadow {
+                    sh.restore(o.request.vr, o.request.previous);
+                }
+            }
             let ev = outcome(shared, &o, period);
             let _ = writeln!(
                 file,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 o.k,
                 seconds(o.k, period),
                 ev["name"].as_str().unwrap_or(""),
@@ -317,6 +339,8 @@ fn run(
                     "refused"
                 },
                 o.request.id,
+                o.apply_ns
+                    .map_or(String::new(), |ns| format!("{:.1}", ns as f64 / 1e3)),
                 o.result
                     .as_ref()
                     .err()
@@ -375,6 +399,7 @@ fn outcome(shared: &Shared, o: &TuneOutcome, period: f64) -> Value {
         "t": o.k as f64 * period,
         "status": if o.result.is_ok() { "applied" } else { "refused" },
         "reason": o.result.as_ref().err(),
+        "apply_us": o.apply_ns.map(|ns| ns as f64 / 1e3),
         "tunables": info.tunables.iter().map(|t| json!({"name": t.name, "value": t.value})).collect::<Vec<_>>(),
     });
     info.events.push_back(ev.clone());

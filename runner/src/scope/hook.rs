@@ -4,8 +4,10 @@
 //! their outcomes out. Every push and pop is wait-free and allocation-free; a full ring
 //! drops (samples: counted and shown) instead of waiting.
 
+use std::borrow::Cow;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 use crate::fmu::ControllerFmu;
 use crate::logging::Record;
@@ -59,8 +61,11 @@ pub struct TuneRequest {
     pub index: usize,
     /// Its value reference.
     pub vr: u32,
-    /// The value, already within the `--tune` limits.
+    /// The value, already within the `--tune` limits (and accepted by the check
+    /// instance, [`super::shadow`]).
     pub value: f64,
+    /// The value in force before it (on the check instance, when it was checked).
+    pub previous: f64,
 }
 
 /// What the loop did with a [`TuneRequest`].
@@ -68,10 +73,16 @@ pub struct TuneRequest {
 pub struct TuneOutcome {
     /// The request.
     pub request: TuneRequest,
-    /// The sample from which the value is in force (set before that period's deadline).
+    /// The sample from which the value is in force (set before that period's deadline);
+    /// for a value the check instance refused, the last sample when it was refused.
     pub k: u64,
-    /// `Err(reason)`: the FMU refused it (its state unchanged).
-    pub result: Result<(), String>,
+    /// `Err(reason)`: the FMU refused it (its state unchanged). The loop's own reason is
+    /// a fixed text (it allocates nothing); the check instance's is the FMU's message.
+    pub result: Result<(), Cow<'static, str>>,
+    /// How long the loop's `fmi2SetReal` / `fmi3SetFloat64` took (ns; `None`: the value
+    /// never reached the loop). A new `k` is checked by the FMU designing the controller
+    /// again, in the idle time before the period's deadline.
+    pub apply_ns: Option<i64>,
 }
 
 /// The loop's end of the rings (see the module documentation).
@@ -143,8 +154,17 @@ impl PeriodHook for ScopeHook {
             return;
         }
         if let Ok(request) = self.requests.pop() {
-            let result = fmu.set_tunable(request.vr, request.value);
-            let _ = self.outcomes.push(TuneOutcome { request, k, result });
+            let t0 = Instant::now();
+            let result = fmu
+                .set_tunable_in_loop(request.vr, request.value)
+                .map_err(Cow::Borrowed);
+            let apply_ns = i64::try_from(t0.elapsed().as_nanos()).unwrap_or(i64::MAX);
+            let _ = self.outcomes.push(TuneOutcome {
+                request,
+                k,
+                result,
+                apply_ns: Some(apply_ns),
+            });
         }
     }
 

@@ -8,6 +8,8 @@
 //! - [`server`]: the HTTP server (axum), the page's assets embedded, the live stream;
 //! - [`security`]: the token, the `Host` / `Origin` checks, the rate limit;
 //! - [`tune`]: `--tune NAME=LO..HI` and the checks of a requested value;
+//! - [`shadow`]: the check instance, a second instance of the FMU that checks every
+//!   requested value before it is queued to the loop;
 //! - [`replay`]: a recorded run's min/max per column.
 //!
 //! See runner/README.md, "Live scope and tuning".
@@ -17,6 +19,7 @@ pub mod hook;
 pub mod replay;
 pub mod security;
 pub mod server;
+pub mod shadow;
 pub mod tune;
 
 use std::net::{SocketAddr, TcpListener};
@@ -29,6 +32,7 @@ use collector::{Collector, Info, RunState, Shared};
 use hook::ScopeHook;
 use security::Token;
 use server::{Limits, Mode, Server};
+use shadow::Shadow;
 use tune::Tunable;
 
 /// The address `--scope` listens on when none is named.
@@ -88,6 +92,7 @@ pub struct LiveScope {
 /// the tuning log `tune_log`, and the server.
 pub fn start_live(
     opts: LiveOptions,
+    shadow: Option<Shadow>,
     tune_log: &Path,
     limits: Limits,
 ) -> Result<(ScopeHook, LiveScope), String> {
@@ -102,7 +107,7 @@ pub fn start_live(
         events: Default::default(),
         run: RunState::default(),
     };
-    let (shared, collector) = collector::start(ends, info, tune_log)?;
+    let (shared, collector) = collector::start(ends, info, shadow, tune_log)?;
     let server = server::start(listener, token, Mode::Live(shared.clone()), limits)?;
     Ok((
         hook,

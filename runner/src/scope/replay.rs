@@ -231,19 +231,26 @@ impl Replay {
     }
 }
 
-/// The events of a tuning log (`k,t,name,value,status,request,reason`), as the live
-/// page gets them; none if there is no such file.
+/// The events of a tuning log (`k,t,name,value,status,request,apply_us,reason`; a log
+/// written before `apply_us` has no such column), as the live page gets them; none if
+/// there is no such file.
 fn load_tune_log(path: &Path) -> Vec<Value> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };
-    text.lines()
-        .skip(1)
+    let mut lines = text.lines();
+    let with_apply = lines
+        .next()
+        .is_some_and(|h| h.split(',').any(|c| c == "apply_us"));
+    let n = if with_apply { 8 } else { 7 };
+    lines
         .filter_map(|l| {
-            let f: Vec<&str> = l.splitn(7, ',').collect();
+            // the reason, quoted, is the last field and may hold commas
+            let f: Vec<&str> = l.splitn(n, ',').collect();
             if f.len() < 6 {
                 return None;
             }
+            let apply = with_apply.then(|| f.get(6)).flatten();
             Some(json!({
                 "k": f[0].parse::<u64>().ok()?,
                 "t": f[1].parse::<f64>().ok()?,
@@ -251,10 +258,20 @@ fn load_tune_log(path: &Path) -> Vec<Value> {
                 "value": f[3].parse::<f64>().ok()?,
                 "status": f[4],
                 "id": f[5].parse::<u64>().ok()?,
-                "reason": f.get(6).map(|r| r.trim_matches('"')).filter(|r| !r.is_empty()),
+                "apply_us": apply.and_then(|a| a.parse::<f64>().ok()),
+                "reason": f.get(n - 1).filter(|_| f.len() == n).map(|r| unquote(r)).filter(|r| !r.is_empty()),
             }))
         })
         .collect()
+}
+
+/// A CSV field as written by the collector: quotes around it, inner quotes doubled.
+fn unquote(field: &str) -> String {
+    let inner = field
+        .strip_prefix('"')
+        .and_then(|f| f.strip_suffix('"'))
+        .unwrap_or(field);
+    inner.replace("\"\"", "\"")
 }
 
 #[cfg(test)]
@@ -276,7 +293,8 @@ mod tests {
         std::fs::write(&p, s).unwrap();
         std::fs::write(
             dir.join("run.tune.csv"),
-            "k,t,name,value,status,request,reason\n250,0.25,k,20,applied,1,\n",
+            "k,t,name,value,status,request,apply_us,reason\n250,0.25,k,20,applied,1,812.5,\n\
+             300,0.3,u_min,0.5,refused,2,,\"u_min[1] = 0.5 must be below u_max[1] = 0.3 (a \"\"range\"\", set both)\"\n",
         )
         .unwrap();
         let r = Replay::load(&p).unwrap();
@@ -294,10 +312,37 @@ mod tests {
         assert_eq!(info["run"]["stopped"], "(no summary file beside the log)");
         assert_eq!(info["events"][0]["k"], 250);
         assert_eq!(info["events"][0]["status"], "applied");
+        assert_eq!(info["events"][0]["apply_us"], json!(812.5));
+        assert_eq!(
+            info["events"][1]["apply_us"],
+            Value::Null,
+            "never reached the loop"
+        );
+        assert_eq!(
+            info["events"][1]["reason"],
+            "u_min[1] = 0.5 must be below u_max[1] = 0.3 (a \"range\", set both)"
+        );
         // zoomed in: only the columns around the spike
         let z = r.range_json(0.5, 0.51, 10);
         assert_eq!(z["samples"], 11);
         assert_eq!(z["cols"]["y"]["max"][1], json!(5.0));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_tune_log_from_before_apply_us_still_loads() {
+        let dir = std::env::temp_dir().join(format!("fjr-replay-old-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("old.tune.csv");
+        std::fs::write(
+            &p,
+            "k,t,name,value,status,request,reason\n7,0.007,u_min,0.4,refused,3,\"fmi2SetReal returned fmi2Error\"\n",
+        )
+        .unwrap();
+        let ev = load_tune_log(&p);
+        assert_eq!(ev.len(), 1);
+        assert_eq!(ev[0]["reason"], "fmi2SetReal returned fmi2Error");
+        assert_eq!(ev[0]["apply_us"], Value::Null);
         std::fs::remove_dir_all(&dir).ok();
     }
 

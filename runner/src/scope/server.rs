@@ -437,12 +437,48 @@ async fn tune(State(app): State<Arc<App>>, body: Bytes) -> Response {
         }
     };
     let id = shared.next_id.fetch_add(1, Ordering::SeqCst);
-    let req = super::hook::TuneRequest {
+    let mut req = super::hook::TuneRequest {
         id,
         index,
         vr,
         value,
+        previous: f64::NAN,
     };
+    // the FMU's own check, on the check instance (its own thread: a `k` designs the
+    // controller again), before anything is queued to the loop; one request at a time
+    // from the check to the queue, so the loop gets them in the order they were checked
+    let _order = shared.tune_order.lock().await;
+    if shared.shadow.is_some() {
+        let (sh, n) = (shared.clone(), name.to_string());
+        let checked = tokio::task::spawn_blocking(move || {
+            sh.shadow
+                .as_ref()
+                .map_or(Ok(f64::NAN), |s| s.check(&n, vr, value))
+        })
+        .await
+        .unwrap_or_else(|_| Err("the tuning check failed".into()));
+        match checked {
+            Ok(previous) => req.previous = previous,
+            Err(reason) => {
+                let k = shared.info.lock().unwrap_or_else(|e| e.into_inner()).run.k;
+                shared
+                    .refusals
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(super::hook::TuneOutcome {
+                        request: req,
+                        k,
+                        result: Err(reason.clone().into()),
+                        apply_ns: None,
+                    });
+                return json_response(
+                    StatusCode::UNPROCESSABLE_ENTITY,
+                    &json!({"status": "refused", "id": id, "name": name, "value": value,
+                        "reason": format!("refused by the FMU: {reason}; nothing changed")}),
+                );
+            }
+        }
+    }
     let pushed = shared
         .requests
         .lock()
@@ -450,6 +486,10 @@ async fn tune(State(app): State<Arc<App>>, body: Bytes) -> Response {
         .push(req)
         .is_ok();
     if !pushed {
+        if let Some(sh) = &shared.shadow {
+            // accepted there, but it will not reach the loop
+            sh.restore(vr, req.previous);
+        }
         return json_response(
             StatusCode::SERVICE_UNAVAILABLE,
             &json!({"status": "refused", "name": name, "value": value, "reason": "the tuning queue is full; try again"}),
@@ -534,7 +574,8 @@ mod tests {
             events: Default::default(),
             run: RunState::default(),
         };
-        let (shared, collector) = collector::start(ends, info, &dir.join("t.tune.csv")).unwrap();
+        let (shared, collector) =
+            collector::start(ends, info, None, &dir.join("t.tune.csv")).unwrap();
         let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let token = Token::random().unwrap();
         let t = token.as_str().to_string();

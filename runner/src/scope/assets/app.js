@@ -359,8 +359,10 @@ async function sendTune(name, value) {
     if (S.outcomes[body.id]) showOutcome(S.outcomes[body.id]);
     else tuneStatus(`${name} = ${value}: queued (request ${body.id}), waiting for the loop`, { id: body.id, status: 'queued' }, false);
   } else {
+    // refused by the server (limits, rate, queue) or by the FMU's check instance (then
+    // with the request's id: its event in the table carries the same)
     const why = body && body.reason ? body.reason : `HTTP ${r.status}`;
-    tuneStatus(`${name} = ${value}: REFUSED: ${why}`, { status: 'refused' }, true);
+    tuneStatus(`${name} = ${value}: REFUSED: ${why}`, { status: 'refused', id: body && body.id }, true);
   }
 }
 
@@ -377,9 +379,11 @@ function addEvent(ev) {
 
 function showOutcome(ev) {
   if (ev.status === 'applied') {
-    tuneStatus(`${ev.name} = ${ev.value} applied from period ${ev.k} (t = ${fmt(ev.t)} s)`, ev, false);
+    const took = ev.apply_us == null ? '' : `; the FMU took it in ${fmt(ev.apply_us)} us`;
+    tuneStatus(`${ev.name} = ${ev.value} applied from period ${ev.k} (t = ${fmt(ev.t)} s${took})`, ev, false);
   } else {
-    tuneStatus(`${ev.name} = ${ev.value} REFUSED by the FMU at period ${ev.k}: ${ev.reason}; nothing changed`, ev, true);
+    const where = ev.apply_us == null ? `its check, at period ${ev.k}` : `the loop at period ${ev.k}`;
+    tuneStatus(`${ev.name} = ${ev.value} REFUSED by the FMU (${where}): ${ev.reason}; nothing changed`, ev, true);
   }
 }
 
