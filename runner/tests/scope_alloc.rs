@@ -142,6 +142,8 @@ fn run(periods: u64, with_scope: bool, dir: &std::path::Path) -> (u64, String) {
         inject_fmu_error_at: None,
         inject_fmu_nan_at: None,
         inject_panic_at: None,
+        // the OS sleep alone: what is counted does not depend on how the wait ends
+        spin: flexjoint_run::rt::Spin::Off,
     };
     let mut scope = None;
     let mut reader = None;
