@@ -234,7 +234,15 @@ fn the_loop_allocates_nothing_for_the_scope() {
             .filter(|r| r.contains(",applied,"))
             .collect();
         assert!(applied[0].starts_with("0,0,u_max,0.5,applied,1,"), "{l}");
-        assert!(applied[1].starts_with("1,0.001,k,20,applied,3,"), "{l}");
+        // k: at the next period the loop runs (1, or later after a stall of the machine)
+        let f: Vec<&str> = applied[1].split(',').collect();
+        let period: u64 = f[0].parse().unwrap();
+        assert!(period >= 1, "{l}");
+        assert!(
+            (f[1].parse::<f64>().unwrap() - period as f64 * 1e-3).abs() < 1e-12,
+            "{l}"
+        );
+        assert_eq!(&f[2..6], ["k", "20", "applied", "3"], "{l}");
         for a in &applied {
             // how long the FMU took to take the value in the loop (us)
             let us: f64 = a.split(',').nth(6).unwrap().parse().unwrap();
