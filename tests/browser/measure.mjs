@@ -29,8 +29,11 @@ if (!runner) {
 const work = fs.mkdtempSync(path.join(os.tmpdir(), 'scope-measure-'));
 
 // Background tabs and occluded windows are not throttled: every tab draws as a visible
-// one would (a lab PC's tabs are in windows side by side).
-const ctx = await chromium.launchPersistentContext(path.join(work, 'profile'), {
+// one would (a lab PC's tabs are in windows side by side). Each tab is in a browser
+// context of its own: a browser opens at most 6 HTTP/1.1 connections to one site, so
+// in one profile only the first 5 or 6 tabs would get their live stream
+// (runner/README.md).
+const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
   headless: true,
   args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
@@ -78,7 +81,7 @@ for (let round = 1; round <= ROUNDS; round++) {
   if (!url) throw new Error(`no scope URL: ${b.stderr()}`);
   const t0 = Date.now();
   const pages = await Promise.all(Array.from({ length: TABS }, async () => {
-    const p = await ctx.newPage();
+    const p = await (await browser.newContext()).newPage();
     await p.goto(url);
     return p;
   }));
@@ -88,7 +91,7 @@ for (let round = 1; round <= ROUNDS; round++) {
   const frames = await Promise.all(pages.map((p) => p.evaluate(() => window.scope.frames)));
   const cb = await b.exited;
   if (cb !== 0) throw new Error(`run with --scope exited ${cb}: ${b.stderr()}`);
-  await Promise.all(pages.map((p) => p.close()));
+  await Promise.all(pages.map((p) => p.context().close()));
   const drawn = DURATION - opened;
   const rates = frames.map((f) => f / drawn);
   rows.push({
@@ -98,7 +101,7 @@ for (let round = 1; round <= ROUNDS; round++) {
       + `${Math.min(...rates).toFixed(0)} to ${Math.max(...rates).toFixed(0)} (the page draws when a batch arrives, every 20 ms)`,
   });
 }
-await ctx.close();
+await browser.close();
 fs.rmSync(work, { recursive: true, force: true });
 
 console.log(`${ROUNDS} rounds, ${DURATION} s runs at 1 kHz, ${os.loadavg()[0].toFixed(1)} load average at the end, ${os.cpus().length} CPUs`);

@@ -455,7 +455,15 @@ async function main() {
     S.span = info.window_s;
     S.ring = new Ring(Math.ceil(info.window_s / S.period) + 16);
     const es = new EventSource(url('/api/stream'));
-    es.addEventListener('hello', (e) => applyInfo(JSON.parse(e.data)));
+    // a browser opens at most 6 HTTP/1.1 connections to one site, and every open scope
+    // tab of it holds one: a further tab's stream waits until another tab is closed
+    let connected = false;
+    setTimeout(() => {
+      if (!connected && !S.ended) {
+        $('state').textContent = 'waiting for the live stream: this browser may already hold its 6 connections to this address in other scope tabs; close one';
+      }
+    }, 3000);
+    es.addEventListener('hello', (e) => { connected = true; applyInfo(JSON.parse(e.data)); });
     es.addEventListener('data', (e) => addBatch(JSON.parse(e.data)));
     es.addEventListener('state', (e) => {
       const s = JSON.parse(e.data);
