@@ -280,11 +280,7 @@ impl StopRecord {
     ) -> Self {
         let (kind, reason, signal) = match stop {
             Ok(Stop::Completed) => (StopKind::Completed, "completed".to_string(), None),
-            Ok(Stop::Signal(s)) => (
-                StopKind::Signal,
-                crate::rt::stop_description(*s),
-                Some(*s),
-            ),
+            Ok(Stop::Signal(s)) => (StopKind::Signal, crate::rt::stop_description(*s), Some(*s)),
             Ok(Stop::Trip(r)) => (StopKind::Trip, format!("SAFETY TRIP: {r}"), None),
             Ok(Stop::Button) => (
                 StopKind::Button,

@@ -3,8 +3,8 @@
 //! page asks for is set on it first; only a value it accepts is queued to the real-time
 //! thread. So the FMU's checks of a refused value (its `u_min < u_max` rule, the whole
 //! design again for a new `k`) and the text of its reason run here, never in the loop,
-//! and the page is told the FMU's own reason ("u_min[1] = 0.4 must be below u_max[1] =
-//! 0.3 ...") instead of a status code.
+//! and the page is told the FMU's own reason (`u_min[1] = 0.4 must be below u_max[1] =
+//! 0.3 ...`) instead of a status code.
 //!
 //! The two instances agree because they start from the same configuration and see the
 //! same accepted values in the same order (the loop applies the queue in order). If the
