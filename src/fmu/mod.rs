@@ -28,6 +28,7 @@
 //! 1 ms from 0) and the coarse spacing of doubles at large start times (one unit of
 //! roundoff of `t` exceeds 1e-9 s above 2^22 s).
 
+pub mod designs;
 mod params;
 mod variables;
 
@@ -265,7 +266,7 @@ impl ControllerFmu {
                     p.k[*k] = v;
                 }
             }
-            design::design(&p.spec()?)
+            designs::design_of(&p, &p.spec()?)
                 .map_err(|e| format!("the design refuses k = {:?}: {e}", p.k))?;
         }
         Ok(())
@@ -522,7 +523,7 @@ impl Model for ControllerFmu {
 
     fn exit_initialization(&mut self, log: &dyn Log) -> Result<(), String> {
         let spec = self.params.spec()?;
-        let d = design::design(&spec).map_err(|e| e.to_string())?;
+        let d = designs::design_of(&self.params, &spec)?;
         log.info("logDesign", &design::report::render(&d));
         self.ctrl = Some(Box::new(Controller::new(&d)));
         self.held_u = [0.0; MAX_M];
@@ -696,7 +697,7 @@ impl Model for ControllerFmu {
         out.ctrl = if r.bool("designed")? {
             // the gains are a deterministic function of the parameters: design again
             let spec = out.params.spec()?;
-            let d = design::design(&spec)
+            let d = designs::design_of(&out.params, &spec)
                 .map_err(|e| format!("serialized parameters no longer design: {e}"))?;
             let mut c = Controller::new(&d);
             let mut w = [0.0; MAX_AUG];
