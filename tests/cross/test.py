@@ -8,6 +8,9 @@ For each platform:
   fast        the emulated backend in --fast (offline) tracks, and its log is identical
               to the x86_64 Linux runner's, byte for byte in every column but work_ns
               (the wall-clock time of each period's work)
+  subcommands the fmu backend (the plant FMU's binary for the platform) in --fast, `plot`
+              and `cosim`: the x86_64 Linux runner's log, PNG and result line, byte for
+              byte (but work_ns)
   sequence    the hil backend against the mock HIL (built for that platform): its start
               and stop call sequences (names and arguments) are the x86_64 Linux ones
   stop paths  Windows: Ctrl-C, Ctrl-Break, the console closed, logoff and shutdown
@@ -112,6 +115,43 @@ def fast(plat, d):
     rms = lambda out: [l for l in out.splitlines() if l.startswith("RMS")]
     check(rms(a.stdout) == rms(b.stdout) and rms(b.stdout),
           f"{plat} fast: the same RMS model-following error: {rms(b.stdout)}")
+
+
+def subcommands(plat, d):
+    """The other backend and subcommands, against the x86_64 Linux runner: the fmu backend
+    (the plant FMU's binary for this platform) in --fast, the batch co-simulation master
+    (`cosim`: both FMUs loaded by the batch importer) and `plot`: the same log, the same
+    result lines, the same PNG, byte for byte."""
+    plant = ROOT / "target" / "fmu" / "FlexibleJoint.fmu"
+    args = ["--fmu", str(FMU), "--backend", "fmu", "--plant-fmu", str(plant), "--fast",
+            "--duration", "2", "--quiet"]
+    native, cross = [str(NATIVE / "flexjoint-run")], runner_cmd(plat)
+    env = env_for(plat)
+    a = subprocess.run([*native, *args, "--log", str(d / "n.csv")], capture_output=True, text=True)
+    b = subprocess.run([*cross, *args, "--log", str(d / "c.csv")], capture_output=True, text=True, env=env)
+    if check(a.returncode == 0 and b.returncode == 0,
+             f"{plat} fmu backend: both runs complete (exit {a.returncode} / {b.returncode}) {b.stderr[-400:]}"):
+        ha, ra, fa = read_log(d / "n.csv")
+        hb, rb, fb = read_log(d / "c.csv")
+        w = ha.index("work_ns")
+        strip = lambda rows: [r[:w] + r[w + 1:] for r in rows]
+        check(ha == hb and strip(ra) == strip(rb) and fa == fb and len(ra) == 2000,
+              f"{plat} fmu backend: the plant FMU's {plat} binary gives the x86_64 Linux log "
+              f"in every column but work_ns ({len(rb)} rows)")
+        pa = subprocess.run([*native, "plot", str(d / "n.csv"), "-o", str(d / "n.png")],
+                            capture_output=True, text=True)
+        pb = subprocess.run([*cross, "plot", str(d / "n.csv"), "-o", str(d / "c.png")],
+                            capture_output=True, text=True, env=env)
+        same = (pa.returncode == 0 and pb.returncode == 0 and (d / "c.png").exists()
+                and (d / "n.png").read_bytes() == (d / "c.png").read_bytes())
+        check(same, f"{plat} plot: the same PNG as x86_64 Linux's (exit {pa.returncode} / {pb.returncode}) {pb.stderr[-300:]}")
+    spec = json.dumps({"id": 1, "controller": str(FMU), "plant": str(plant), "h": 0.001,
+                       "t_end": 1.0, "controller_parameters": {"filter_order": 2}}) + "\n"
+    ca = subprocess.run([*native, "cosim"], input=spec, capture_output=True, text=True)
+    cb = subprocess.run([*cross, "cosim"], input=spec, capture_output=True, text=True, env=env)
+    ok = (ca.returncode == 0 and cb.returncode == 0 and ca.stdout == cb.stdout
+          and json.loads(cb.stdout or "{}").get("status") == "ok")
+    check(ok, f"{plat} cosim: the same result line as x86_64 Linux's: {cb.stdout.strip()[:200]} {cb.stderr[-300:]}")
 
 
 # Under wine (its timers go through wineserver) and qemu the loop routinely wakes tens of
@@ -255,7 +295,7 @@ def main():
     ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS))
     ap.add_argument("--soak-runs", type=int, default=56)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--only", choices=["fast", "sequence", "stops", "soak"], action="append")
+    ap.add_argument("--only", choices=["fast", "subcommands", "sequence", "stops", "soak"], action="append")
     opts = ap.parse_args()
     for plat in opts.platform or sorted(PLATFORMS):
         p_ = PLATFORMS[plat]
@@ -265,10 +305,13 @@ def main():
         with tempfile.TemporaryDirectory(prefix=f"cross-{plat}-") as tmp:
             d = Path(tmp)
             t0 = time.monotonic()
-            steps = opts.only or ["fast", "sequence", "stops", "soak"]
+            steps = opts.only or ["fast", "subcommands", "sequence", "stops", "soak"]
             if "fast" in steps:
                 (d / "fast").mkdir()
                 fast(plat, d / "fast")
+            if "subcommands" in steps:
+                (d / "sub").mkdir()
+                subcommands(plat, d / "sub")
             if "sequence" in steps:
                 (d / "seq").mkdir()
                 hil_sequence(plat, d / "seq")
