@@ -613,38 +613,24 @@ impl ControllerFmu {
     }
 
     /// Set one scalar Real (FMI 3.0: Float64) tunable parameter by value reference,
-    /// during the run (`fmi2SetReal` / `fmi3SetFloat64`). Allocation-free unless the
-    /// FMU refuses the value (then the reason is formatted; the FMU leaves its state
-    /// untouched, see the top-level README, "Tuning during a run").
-    pub fn set_tunable(&mut self, vr: u32, x: f64) -> Result<(), String> {
+    /// during the run (`fmi2SetReal` / `fmi3SetFloat64`; the FMU leaves its state
+    /// untouched when it refuses, see the top-level README, "Tuning during a run").
+    /// Allocation-free on every path, so the real-time thread may call it: a refusal is
+    /// a fixed text, the FMU's own reason goes to the `log` backend (and to
+    /// [`capture_messages`], which the live scope's check instance,
+    /// [`crate::scope::shadow::Shadow`], uses to show it).
+    pub fn set_tunable(&mut self, vr: u32, x: f64) -> Result<(), &'static str> {
         match &mut self.inst {
-            Inst::V2 { inst, .. } => strict("fmi2SetReal", inst.set_real(&[vr], &[x])),
-            Inst::V3 { inst, .. } => strict3(
-                "fmi3SetFloat64",
-                fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]),
-            ),
-        }
-    }
-
-    /// [`Self::set_tunable`] for the real-time thread: allocation-free on every path
-    /// (the refusal is a fixed text; the FMU's own message went to the log). The live
-    /// scope checks every value on a second instance first
-    /// ([`crate::scope::shadow::Shadow`]), so a refusal here means the two disagree.
-    pub fn set_tunable_in_loop(&mut self, vr: u32, x: f64) -> Result<(), &'static str> {
-        let ok = match &mut self.inst {
-            Inst::V2 { inst, .. } => matches!(inst.set_real(&[vr], &[x]), Ok(Fmi2Res::OK)),
-            Inst::V3 { inst, .. } => matches!(
-                fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]),
-                Ok(Fmi3Res::OK)
-            ),
-        };
-        if ok {
-            Ok(())
-        } else {
-            Err(match self.inst {
-                Inst::V2 { .. } => "fmi2SetReal was not fmi2OK in the loop",
-                Inst::V3 { .. } => "fmi3SetFloat64 was not fmi3OK in the loop",
-            })
+            Inst::V2 { inst, .. } => match inst.set_real(&[vr], &[x]) {
+                Ok(Fmi2Res::OK) => Ok(()),
+                _ => Err("fmi2SetReal was not fmi2OK"),
+            },
+            Inst::V3 { inst, .. } => {
+                match fmi::fmi3::GetSet::set_float64(inst.as_mut(), &[vr], &[x]) {
+                    Ok(Fmi3Res::OK) => Ok(()),
+                    _ => Err("fmi3SetFloat64 was not fmi3OK"),
+                }
+            }
         }
     }
 

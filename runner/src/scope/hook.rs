@@ -156,7 +156,7 @@ impl PeriodHook for ScopeHook {
         if let Ok(request) = self.requests.pop() {
             let t0 = Instant::now();
             let result = fmu
-                .set_tunable_in_loop(request.vr, request.value)
+                .set_tunable(request.vr, request.value)
                 .map_err(Cow::Borrowed);
             let apply_ns = i64::try_from(t0.elapsed().as_nanos()).unwrap_or(i64::MAX);
             let _ = self.outcomes.push(TuneOutcome {

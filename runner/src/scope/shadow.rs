@@ -153,7 +153,7 @@ fn check_one(fmu: &mut ControllerFmu, name: &str, vr: u32, value: f64) -> Result
     match r {
         Ok(()) => Ok(previous),
         // the FMU's own words if it logged any, else the call's status
-        Err(status) if messages.is_empty() => Err(status),
+        Err(status) if messages.is_empty() => Err(status.to_string()),
         Err(_) => Err(messages.join("; ")),
     }
 }
