@@ -92,25 +92,37 @@ def read_log(path):
     return header, rows, summary["stop"] if summary else None
 
 
-def fast(plat, d):
-    args = ["--fmu", str(FMU), "--fast", "--duration", "3", "--quiet", "--reference", "square:0.5:2"]
-    native_log, cross_log = d / "native.csv", d / "cross.csv"
-    a = subprocess.run([str(NATIVE / "flexjoint-run"), *args, "--log", str(native_log)],
+def both_logs(plat, args, d, what):
+    """Run `args` with the x86_64 Linux runner and with this platform's, each writing its
+    own log into d. None if either run fails (a failed check, named `what`); else the two
+    runs and whether their logs are equal in every column but work_ns (the wall-clock time
+    of each period's work) with the same stop record in their summary files, and the
+    number of rows. The values' text is Rust's shortest round-trip form: equal text is
+    equal bits."""
+    a = subprocess.run([str(NATIVE / "flexjoint-run"), *args, "--log", str(d / "native.csv")],
                        capture_output=True, text=True)
-    b = subprocess.run([*runner_cmd(plat), *args, "--log", str(cross_log)],
+    b = subprocess.run([*runner_cmd(plat), *args, "--log", str(d / "cross.csv")],
                        capture_output=True, text=True, env=env_for(plat))
     if not check(a.returncode == 0 and b.returncode == 0,
-                 f"{plat} fast: both runs complete (exit {a.returncode} / {b.returncode}) {b.stderr[-400:]}"):
-        return
-    ha, ra, fa = read_log(native_log)
-    hb, rb, fb = read_log(cross_log)
+                 f"{plat} {what}: both runs complete (exit {a.returncode} / {b.returncode}) {b.stderr[-400:]}"):
+        return None
+    ha, ra, fa = read_log(d / "native.csv")
+    hb, rb, fb = read_log(d / "cross.csv")
     w = ha.index("work_ns")
     strip = lambda rows: [r[:w] + r[w + 1:] for r in rows]
-    # the values' text is Rust's shortest round-trip form: equal text is equal bits
     same = ha == hb and strip(ra) == strip(rb) and fa == fb and fa is not None
-    check(same and len(ra) == 3000,
+    return a, b, same, len(ra)
+
+
+def fast(plat, d):
+    args = ["--fmu", str(FMU), "--fast", "--duration", "3", "--quiet", "--reference", "square:0.5:2"]
+    runs = both_logs(plat, args, d, "fast")
+    if runs is None:
+        return
+    a, b, same, rows = runs
+    check(same and rows == 3000,
           f"{plat} fast: log bit-identical to x86_64 Linux's in every column but work_ns, "
-          f"and the same stop record ({len(ra)} rows)")
+          f"and the same stop record ({rows} rows)")
     # and it tracks: the summary's RMS of the native run, printed by both
     rms = lambda out: [l for l in out.splitlines() if l.startswith("RMS")]
     check(rms(a.stdout) == rms(b.stdout) and rms(b.stdout),
@@ -127,20 +139,15 @@ def subcommands(plat, d):
             "--duration", "2", "--quiet"]
     native, cross = [str(NATIVE / "flexjoint-run")], runner_cmd(plat)
     env = env_for(plat)
-    a = subprocess.run([*native, *args, "--log", str(d / "n.csv")], capture_output=True, text=True)
-    b = subprocess.run([*cross, *args, "--log", str(d / "c.csv")], capture_output=True, text=True, env=env)
-    if check(a.returncode == 0 and b.returncode == 0,
-             f"{plat} fmu backend: both runs complete (exit {a.returncode} / {b.returncode}) {b.stderr[-400:]}"):
-        ha, ra, fa = read_log(d / "n.csv")
-        hb, rb, fb = read_log(d / "c.csv")
-        w = ha.index("work_ns")
-        strip = lambda rows: [r[:w] + r[w + 1:] for r in rows]
-        check(ha == hb and strip(ra) == strip(rb) and fa == fb and len(ra) == 2000,
+    runs = both_logs(plat, args, d, "fmu backend")
+    if runs is not None:
+        check(runs[2] and runs[3] == 2000,
               f"{plat} fmu backend: the plant FMU's {plat} binary gives the x86_64 Linux log "
-              f"in every column but work_ns ({len(rb)} rows)")
-        pa = subprocess.run([*native, "plot", str(d / "n.csv"), "-o", str(d / "n.png")],
+              f"in every column but work_ns, and the same stop record ({runs[3]} rows)")
+        log = str(d / "native.csv")
+        pa = subprocess.run([*native, "plot", log, "-o", str(d / "n.png")],
                             capture_output=True, text=True)
-        pb = subprocess.run([*cross, "plot", str(d / "n.csv"), "-o", str(d / "c.png")],
+        pb = subprocess.run([*cross, "plot", log, "-o", str(d / "c.png")],
                             capture_output=True, text=True, env=env)
         same = (pa.returncode == 0 and pb.returncode == 0 and (d / "c.png").exists()
                 and (d / "n.png").read_bytes() == (d / "c.png").read_bytes())
@@ -290,12 +297,16 @@ def soak(plat, runs, seed):
           f"{plat} soak: {runs} runs, 0 energized-and-unguarded, no violation")
 
 
+# The steps run in a folder of their own each, in this order (then the soak).
+STEPS = {"fast": fast, "subcommands": subcommands, "sequence": hil_sequence, "stops": stop_paths}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--platform", action="append", choices=sorted(PLATFORMS))
     ap.add_argument("--soak-runs", type=int, default=56)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--only", choices=["fast", "subcommands", "sequence", "stops", "soak"], action="append")
+    ap.add_argument("--only", choices=[*STEPS, "soak"], action="append")
     opts = ap.parse_args()
     for plat in opts.platform or sorted(PLATFORMS):
         p_ = PLATFORMS[plat]
@@ -305,19 +316,11 @@ def main():
         with tempfile.TemporaryDirectory(prefix=f"cross-{plat}-") as tmp:
             d = Path(tmp)
             t0 = time.monotonic()
-            steps = opts.only or ["fast", "subcommands", "sequence", "stops", "soak"]
-            if "fast" in steps:
-                (d / "fast").mkdir()
-                fast(plat, d / "fast")
-            if "subcommands" in steps:
-                (d / "sub").mkdir()
-                subcommands(plat, d / "sub")
-            if "sequence" in steps:
-                (d / "seq").mkdir()
-                hil_sequence(plat, d / "seq")
-            if "stops" in steps:
-                (d / "stops").mkdir()
-                stop_paths(plat, d / "stops")
+            steps = opts.only or [*STEPS, "soak"]
+            for name, step in STEPS.items():
+                if name in steps:
+                    (d / name).mkdir()
+                    step(plat, d / name)
             if "soak" in steps and opts.soak_runs > 0:
                 soak(plat, opts.soak_runs, opts.seed)
             print(f"{plat}: {time.monotonic() - t0:.0f} s", flush=True)
