@@ -10,6 +10,9 @@
 //!
 //! - [`description`]: the variable table (one source of truth for the binary and `modelDescription.xml`);
 //! - [`model`]: the trait a model core implements;
+//! - `shared` (crate-private): the version-neutral instance core both versions run on:
+//!   the C boundary's handles, panic guard and FMU-state functions, the lifecycle and
+//!   step rules, the two-phase setter;
 //! - [`fmi2`]: FMI 2.0 co-simulation: `fmi2::state` (the state machine and allowed-state
 //!   masks), `fmi2::abi` (the C types and shims, all `unsafe` code of FMI 2, and
 //!   [`export_fmi2!`]) and the instance logic between them;
@@ -31,6 +34,7 @@ pub mod fmi2;
 pub mod fmi3;
 pub mod logger;
 pub mod model;
+mod shared;
 pub mod time;
 pub mod units;
 pub mod uri;

@@ -1,7 +1,14 @@
 //! The layer's logger, for every FMI version: the log categories, per-category
 //! filtering, and the model-facing [`Log`] trait. The host's callback itself is a
 //! `Sink` (crate-private) that each FMI version's `abi` module implements (FMI 2:
-//! `fmi2CallbackLogger`), so this module knows no C ABI and no FMI version.
+//! `fmi2CallbackLogger`, FMI 3: `fmi3LogMessageCallback`), so this module knows no C ABI.
+//!
+//! The one difference between the versions is whether errors are filtered
+//! ([`Errors`]): FMI 2.0 forwards every error and fatal error to the host; FMI 3.0
+//! (section 2.3.1) says the callback "must only be called for log categories that were
+//! enabled", and with `loggingOn = fmi3False` not at all, so `logStatusError` must be
+//! enabled (it is, with `loggingOn = fmi3True`) for the reasons of an `fmi3Error` to
+//! reach the host.
 
 use std::ffi::{CStr, CString};
 
@@ -173,11 +180,22 @@ impl Categories {
     }
 }
 
+/// Whether errors and fatal errors pass the category filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Errors {
+    /// Always forwarded (FMI 2.0).
+    Always,
+    /// Forwarded when their category (`logStatusError`, `logStatusFatal`) or `logAll`
+    /// is enabled (FMI 3.0).
+    Filtered,
+}
+
 /// Logger of one instance.
 pub(crate) struct Logger {
     raw: Box<dyn Sink>,
     instance_name: CString,
     categories: Categories,
+    errors: Errors,
 }
 
 /// A C string from arbitrary text (interior NULs become `?`).
@@ -187,11 +205,17 @@ pub(crate) fn c_string(s: &str) -> CString {
 
 impl Logger {
     /// A logger with the standard categories, all set to `logging_on`.
-    pub(crate) fn new(raw: impl Sink + 'static, instance_name: &str, logging_on: bool) -> Self {
+    pub(crate) fn new(
+        raw: impl Sink + 'static,
+        instance_name: &str,
+        logging_on: bool,
+        errors: Errors,
+    ) -> Self {
         Logger {
             raw: Box::new(raw),
             instance_name: c_string(instance_name),
             categories: Categories::new(STANDARD_LOG_CATEGORIES.map(|(n, _)| n), logging_on),
+            errors,
         }
     }
 
@@ -232,14 +256,21 @@ impl Logger {
             .emit(&self.instance_name, level, cat, &c_string(message));
     }
 
-    /// Log an error (`fmi2Error`, `logStatusError`); always forwarded when the host gave a logger.
-    pub(crate) fn error(&self, message: &str) {
-        self.emit(Level::Error, LOG_STATUS_ERROR, message);
+    /// An error or fatal error, filtered as [`Errors`] says.
+    fn emit_error(&self, level: Level, category: &str, message: &str) {
+        if self.errors == Errors::Always || self.enabled(category) {
+            self.emit(level, category, message);
+        }
     }
 
-    /// Log a fatal error (`fmi2Fatal`, `logStatusFatal`); always forwarded.
+    /// Log an error (`fmi*Error`, `logStatusError`).
+    pub(crate) fn error(&self, message: &str) {
+        self.emit_error(Level::Error, LOG_STATUS_ERROR, message);
+    }
+
+    /// Log a fatal error (`fmi*Fatal`, `logStatusFatal`).
     pub(crate) fn fatal(&self, message: &str) {
-        self.emit(Level::Fatal, LOG_STATUS_FATAL, message);
+        self.emit_error(Level::Fatal, LOG_STATUS_FATAL, message);
     }
 }
 
@@ -254,5 +285,58 @@ impl Log for Logger {
         if self.enabled(LOG_STATUS_WARNING) {
             self.emit(Level::Warning, LOG_STATUS_WARNING, message);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    struct Rec(Arc<Mutex<Vec<(Level, String)>>>);
+    impl Sink for Rec {
+        fn present(&self) -> bool {
+            true
+        }
+        fn emit(&self, _name: &CStr, level: Level, category: &CStr, _message: &CStr) {
+            let c = category.to_string_lossy().into_owned();
+            self.0.lock().unwrap().push((level, c));
+        }
+    }
+
+    #[test]
+    fn filtered_errors_follow_the_categories_and_unfiltered_always_pass() {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let mut l = Logger::new(Rec(seen.clone()), "i", false, Errors::Filtered);
+        l.add_category("logDesign", false);
+        l.error("e");
+        l.info("logDesign", "i");
+        assert!(
+            seen.lock().unwrap().is_empty(),
+            "loggingOn = false: nothing"
+        );
+        l.set_listed(&[Some(LOG_STATUS_ERROR)], true).unwrap();
+        l.error("e");
+        l.info("logDesign", "i");
+        assert_eq!(
+            *seen.lock().unwrap(),
+            vec![(Level::Error, LOG_STATUS_ERROR.to_string())]
+        );
+        l.set_listed(&[Some(LOG_ALL)], true).unwrap();
+        l.info("logDesign", "i");
+        assert_eq!(seen.lock().unwrap().len(), 2);
+
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let l = Logger::new(Rec(seen.clone()), "i", false, Errors::Always);
+        l.error("e");
+        l.fatal("f");
+        l.warning("w");
+        assert_eq!(
+            *seen.lock().unwrap(),
+            vec![
+                (Level::Error, LOG_STATUS_ERROR.to_string()),
+                (Level::Fatal, LOG_STATUS_FATAL.to_string())
+            ]
+        );
     }
 }

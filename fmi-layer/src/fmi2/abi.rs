@@ -1,7 +1,8 @@
 //! The C ABI of FMI 2.0 co-simulation: the C types, the generic shim bodies,
 //! and the [`export_fmi2!`](crate::export_fmi2) macro that exports them.
 //!
-//! **All `unsafe` code of the project's FMUs lives in this file.** Every shim:
+//! **All `unsafe` code of FMI 2.0 lives in this file and in the boundary both versions
+//! share (`crate::shared::abi`).** Every shim:
 //!
 //! 1. refuses a NULL (or foreign, see below) `fmi2Component` with `fmi2Error`
 //!    without touching memory;
@@ -12,6 +13,9 @@
 //! 4. turns raw pointers into slices / options (`nvr > 0` with a NULL array is
 //!    reported as `fmi2Error`; `nvr == 0` never dereferences anything);
 //! 5. calls the safe generic code (`Instance<M>`).
+//!
+//! Steps 1, 2 and the FMU-state functions are the shared boundary's; the shims here
+//! only convert FMI 2.0's arguments.
 //!
 //! # What cannot be checked
 //! - A dangling or random `fmi2Component` or `fmi2FMUstate`: instances and FMU
@@ -27,12 +31,13 @@
 //! - Calls on one instance from several threads at once (forbidden by the standard).
 
 use std::ffi::{CStr, c_char, c_int, c_uint, c_void};
-use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::panic::catch_unwind;
 
-use super::instance::{Instance, InstantiateArgs, Snapshot};
+use super::instance::{Instance, InstantiateArgs};
 use super::state::{Func, Status};
 use crate::logger::{Level, Sink};
 use crate::model::Model;
+use crate::shared::abi::{self as shared, c_str, c_strs, slice, slice_mut, utf8_strs};
 
 /// `fmi2Component`: the opaque instance pointer.
 pub type Component = *mut c_void;
@@ -132,75 +137,10 @@ impl Sink for RawLogger {
     }
 }
 
-/// A magic word per model type: FNV-1a of the model identifier and a salt.
-const fn magic(id: &str, salt: u64) -> u64 {
-    let b = id.as_bytes();
-    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ salt;
-    let mut i = 0;
-    while i < b.len() {
-        h = (h ^ b[i] as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        i += 1;
-    }
-    h | 1 // never 0, the "freed" value
-}
-
-/// What an `fmi2Component` points to.
-#[repr(C)]
-struct Handle<M: Model> {
-    magic: u64,
-    inst: Instance<M>,
-}
-
-impl<M: Model> Handle<M> {
-    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x1157_a9ce);
-}
-
-/// What an `fmi2FMUstate` points to.
-#[repr(C)]
-struct StateHandle<M: Model> {
-    magic: u64,
-    owner: u64,
-    snap: Snapshot<M>,
-}
-
-impl<M: Model> StateHandle<M> {
-    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x5747_e000);
-}
-
-/// The instance behind `c`, or `None` for NULL / wrong magic.
+/// [`shared::with_instance`] for the FMI 2.0 instance of `M`.
 ///
 /// # Safety
-/// `c` is NULL or a pointer returned by `instantiate::<M>` and not yet freed
-/// (anything else is detected only on a best-effort basis, see the module docs).
-unsafe fn handle<'a, M: Model>(c: Component) -> Option<&'a mut Handle<M>> {
-    if c.is_null() || !c.cast::<Handle<M>>().is_aligned() {
-        return None;
-    }
-    let h = c.cast::<Handle<M>>();
-    // SAFETY: per the contract `c` points to a live Handle<M>; its first field
-    // is the magic word (repr(C)), read before anything else.
-    unsafe {
-        if std::ptr::addr_of!((*h).magic).read() != Handle::<M>::MAGIC {
-            return None;
-        }
-        Some(&mut *h)
-    }
-}
-
-fn panic_text(p: &(dyn std::any::Any + Send)) -> &str {
-    if let Some(s) = p.downcast_ref::<&'static str>() {
-        s
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s
-    } else {
-        "non-string panic payload"
-    }
-}
-
-/// Run `body` on the instance behind `c` after the state check, catching panics.
-///
-/// # Safety
-/// As for [`handle`].
+/// `c` is NULL or a live `fmi2Component` of `M`.
 #[inline]
 unsafe fn with_instance<M: Model>(
     c: Component,
@@ -208,84 +148,7 @@ unsafe fn with_instance<M: Model>(
     body: impl FnOnce(&mut Instance<M>) -> Status,
 ) -> StatusCode {
     // SAFETY: forwarded contract.
-    let Some(h) = (unsafe { handle::<M>(c) }) else {
-        return Status::Error as StatusCode;
-    };
-    let inst: *mut Instance<M> = &mut h.inst;
-    let r = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: `inst` is valid for the whole call; the reference ends with the closure.
-        let inst = unsafe { &mut *inst };
-        match inst.check(func) {
-            Ok(()) => body(inst),
-            Err(s) => s,
-        }
-    }));
-    match r {
-        Ok(s) => s as StatusCode,
-        Err(p) => {
-            let what = panic_text(&*p).to_string();
-            // Logging may itself fail in odd ways; never let that escape either.
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                // SAFETY: the closure's borrow ended with the unwind.
-                unsafe { (*inst).on_panic(func, &what) }
-            }));
-            Status::Fatal as StatusCode
-        }
-    }
-}
-
-/// `&[T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
-///
-/// # Safety
-/// If non-NULL, `p` points to `n` valid `T`s for `'a`.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { std::slice::from_raw_parts(p, n) })
-    }
-}
-
-/// `&mut [T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
-///
-/// # Safety
-/// If non-NULL, `p` points to `n` writable `T`s for `'a`, not aliased.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
-    }
-}
-
-/// A C string, `None` if NULL.
-///
-/// # Safety
-/// If non-NULL, `p` is a NUL-terminated string valid for `'a`.
-unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a CStr> {
-    if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { CStr::from_ptr(p) })
-    }
-}
-
-/// An array of C strings; `None` if `n > 0` and the array is NULL.
-///
-/// # Safety
-/// As for [`slice`] and [`c_str`] for every element.
-unsafe fn c_strs<'a>(p: *const FmiString, n: usize) -> Option<Vec<Option<&'a CStr>>> {
-    // SAFETY: forwarded contract.
-    let s = unsafe { slice(p, n) }?;
-    // SAFETY: forwarded contract.
-    Some(s.iter().map(|&q| unsafe { c_str(q) }).collect())
+    unsafe { shared::with_instance::<Instance<M>>(c, func, body) }
 }
 
 // ------------------------------------------------------------------ shim bodies
@@ -335,14 +198,7 @@ pub unsafe fn instantiate<M: Model>(
             have_functions: functions.is_some(),
             logging_on: logging_on != 0,
         };
-        match Instance::<M>::instantiate(args, raw) {
-            Some(inst) => Box::into_raw(Box::new(Handle {
-                magic: Handle::<M>::MAGIC,
-                inst,
-            }))
-            .cast::<c_void>(),
-            None => std::ptr::null_mut(),
-        }
+        shared::into_handle(Instance::<M>::instantiate(args, raw))
     });
     r.unwrap_or(std::ptr::null_mut())
 }
@@ -353,12 +209,7 @@ pub unsafe fn instantiate<M: Model>(
 /// `c` is NULL or a live instance of `M` (a double free cannot be detected in general).
 pub unsafe fn free_instance<M: Model>(c: Component) {
     // SAFETY: forwarded contract.
-    if let Some(h) = unsafe { handle::<M>(c) } {
-        h.magic = 0;
-        // SAFETY: `c` came from Box::into_raw in `instantiate`.
-        let b = unsafe { Box::from_raw(c.cast::<Handle<M>>()) };
-        let _ = catch_unwind(AssertUnwindSafe(move || drop(b)));
-    }
+    unsafe { shared::free_instance::<Instance<M>>(c) }
 }
 
 /// `fmi2SetDebugLogging`.
@@ -374,11 +225,8 @@ pub unsafe fn set_debug_logging<M: Model>(
     // SAFETY: forwarded contract.
     unsafe {
         with_instance::<M>(c, Func::SetDebugLogging, |i| {
-            let cats = c_strs(categories, n);
-            let strs: Option<Vec<Option<&str>>> = cats
-                .as_ref()
-                .map(|v| v.iter().map(|s| s.and_then(|s| s.to_str().ok())).collect());
-            i.set_debug_logging(logging_on != 0, n, strs.as_deref())
+            let cats = utf8_strs(categories, n);
+            i.set_debug_logging(logging_on != 0, n, cats.as_deref())
         })
     }
 }
@@ -403,176 +251,69 @@ pub unsafe fn setup_experiment<M: Model>(
     }
 }
 
-/// `fmi2EnterInitializationMode`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::EnterInitializationMode, |i| {
-            i.enter_initialization_mode()
-        })
-    }
+/// The functions that take only the instance, each calling one method.
+macro_rules! simple {
+    ($($(#[$doc:meta])* $name:ident $func:ident $method:ident;)*) => {$(
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// FMI 2.0 pointer contract.
+        pub unsafe fn $name<M: Model>(c: Component) -> StatusCode {
+            // SAFETY: forwarded contract.
+            unsafe { with_instance::<M>(c, Func::$func, |i| i.$method()) }
+        }
+    )*};
 }
 
-/// `fmi2ExitInitializationMode`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::ExitInitializationMode, |i| {
-            i.exit_initialization_mode()
-        })
-    }
+simple! {
+    /// `fmi2EnterInitializationMode`.
+    enter_initialization_mode EnterInitializationMode enter_initialization_mode;
+    /// `fmi2ExitInitializationMode`.
+    exit_initialization_mode ExitInitializationMode exit_initialization_mode;
+    /// `fmi2Terminate`.
+    terminate Terminate terminate;
+    /// `fmi2Reset`.
+    reset Reset reset;
 }
 
-/// `fmi2Terminate`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn terminate<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe { with_instance::<M>(c, Func::Terminate, |i| i.terminate()) }
+/// The getters and setters, one per base type: `(vr, nvr, value)` turned into slices.
+macro_rules! get_set {
+    ($($(#[$attr:meta])* $name:ident $func:ident $ptr:tt $slice:ident $t:ty;)*) => {$(
+        $(#[$attr])*
+        ///
+        /// # Safety
+        /// FMI 2.0 pointer contract.
+        pub unsafe fn $name<M: Model>(
+            c: Component,
+            vr: *const ValueReference,
+            n: usize,
+            value: *$ptr $t,
+        ) -> StatusCode {
+            // SAFETY: forwarded contract.
+            unsafe {
+                with_instance::<M>(c, Func::$func, |i| i.$name(slice(vr, n), $slice(value, n), n))
+            }
+        }
+    )*};
 }
 
-/// `fmi2Reset`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn reset<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe { with_instance::<M>(c, Func::Reset, |i| i.reset()) }
-}
-
-/// `fmi2GetReal`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-#[inline]
-pub unsafe fn get_real<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *mut Real,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetReal, |i| {
-            i.get_real(slice(vr, n), slice_mut(value, n), n)
-        })
-    }
-}
-
-/// `fmi2GetInteger`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_integer<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *mut Integer,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetInteger, |i| {
-            i.get_integer(slice(vr, n), slice_mut(value, n), n)
-        })
-    }
-}
-
-/// `fmi2GetBoolean`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_boolean<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *mut Boolean,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetBoolean, |i| {
-            i.get_boolean(slice(vr, n), slice_mut(value, n), n)
-        })
-    }
-}
-
-/// `fmi2GetString`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_string<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *mut FmiString,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetString, |i| {
-            i.get_string(slice(vr, n), slice_mut(value, n), n)
-        })
-    }
-}
-
-/// `fmi2SetReal`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-#[inline]
-pub unsafe fn set_real<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *const Real,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SetReal, |i| {
-            i.set_real(slice(vr, n), slice(value, n), n)
-        })
-    }
-}
-
-/// `fmi2SetInteger`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn set_integer<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *const Integer,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SetInteger, |i| {
-            i.set_integer(slice(vr, n), slice(value, n), n)
-        })
-    }
-}
-
-/// `fmi2SetBoolean`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn set_boolean<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    n: usize,
-    value: *const Boolean,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SetBoolean, |i| {
-            i.set_boolean(slice(vr, n), slice(value, n), n)
-        })
-    }
+get_set! {
+    /// `fmi2GetReal`.
+    #[inline]
+    get_real GetReal mut slice_mut Real;
+    /// `fmi2GetInteger`.
+    get_integer GetInteger mut slice_mut Integer;
+    /// `fmi2GetBoolean`.
+    get_boolean GetBoolean mut slice_mut Boolean;
+    /// `fmi2GetString`.
+    get_string GetString mut slice_mut FmiString;
+    /// `fmi2SetReal`.
+    #[inline]
+    set_real SetReal const slice Real;
+    /// `fmi2SetInteger`.
+    set_integer SetInteger const slice Integer;
+    /// `fmi2SetBoolean`.
+    set_boolean SetBoolean const slice Boolean;
 }
 
 /// `fmi2SetString`.
@@ -594,70 +335,13 @@ pub unsafe fn set_string<M: Model>(
     }
 }
 
-/// The FMU state behind `s`, checked for NULL, magic and owner.
-///
-/// # Safety
-/// `s` is NULL or an `fmi2FMUstate` of model `M` not yet freed.
-unsafe fn state_handle<'a, M: Model>(
-    inst: &Instance<M>,
-    func: Func,
-    s: FmuState,
-) -> Result<&'a mut StateHandle<M>, Status> {
-    if s.is_null() {
-        return Err(inst.fail(func, "FMUstate is NULL"));
-    }
-    if !s.cast::<StateHandle<M>>().is_aligned() {
-        return Err(inst.fail(func, "FMUstate is not an FMU state of this model"));
-    }
-    let p = s.cast::<StateHandle<M>>();
-    // SAFETY: per the contract `p` is a live StateHandle<M>; magic first (repr(C)).
-    unsafe {
-        if std::ptr::addr_of!((*p).magic).read() != StateHandle::<M>::MAGIC {
-            return Err(inst.fail(
-                func,
-                "FMUstate is not an FMU state of this model (or was freed)",
-            ));
-        }
-        let h = &mut *p;
-        if h.owner != inst.id {
-            return Err(inst.fail(func, "FMUstate was created by another instance"));
-        }
-        Ok(h)
-    }
-}
-
-fn new_state<M: Model>(inst: &Instance<M>, snap: Snapshot<M>) -> FmuState {
-    Box::into_raw(Box::new(StateHandle {
-        magic: StateHandle::<M>::MAGIC,
-        owner: inst.id,
-        snap,
-    }))
-    .cast::<c_void>()
-}
-
 /// `fmi2GetFMUstate`: a new state if `*state` is NULL, else `*state` is overwritten.
 ///
 /// # Safety
 /// FMI 2.0 pointer contract.
 pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuState) -> StatusCode {
     // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetFMUstate, |i| {
-            let f = Func::GetFMUstate;
-            let Some(out) = state.as_mut() else {
-                return i.fail(f, "the FMUstate* argument is NULL");
-            };
-            if out.is_null() {
-                *out = new_state(i, i.snapshot());
-            } else {
-                match state_handle::<M>(i, f, *out) {
-                    Ok(h) => h.snap = i.snapshot(),
-                    Err(s) => return s,
-                }
-            }
-            Status::Ok
-        })
-    }
+    unsafe { shared::get_fmu_state::<Instance<M>>(c, Func::GetFMUstate, state) }
 }
 
 /// `fmi2SetFMUstate`.
@@ -666,18 +350,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuState) -> Sta
 /// FMI 2.0 pointer contract.
 pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuState) -> StatusCode {
     // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SetFMUstate, |i| {
-            match state_handle::<M>(i, Func::SetFMUstate, state) {
-                Ok(h) => {
-                    let snap = h.snap.clone();
-                    i.restore(&snap);
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
+    unsafe { shared::set_fmu_state::<Instance<M>>(c, Func::SetFMUstate, state) }
 }
 
 /// `fmi2FreeFMUstate`: `*state` NULL is a no-op; sets `*state` to NULL.
@@ -686,26 +359,7 @@ pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuState) -> StatusCo
 /// FMI 2.0 pointer contract.
 pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuState) -> StatusCode {
     // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::FreeFMUstate, |i| {
-            let f = Func::FreeFMUstate;
-            let Some(slot) = state.as_mut() else {
-                return i.fail(f, "the FMUstate* argument is NULL");
-            };
-            if slot.is_null() {
-                return Status::Ok;
-            }
-            match state_handle::<M>(i, f, *slot) {
-                Ok(h) => {
-                    h.magic = 0;
-                    drop(Box::from_raw((*slot).cast::<StateHandle<M>>()));
-                    *slot = std::ptr::null_mut();
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
+    unsafe { shared::free_fmu_state::<Instance<M>>(c, Func::FreeFMUstate, state) }
 }
 
 /// `fmi2SerializedFMUstateSize`.
@@ -719,19 +373,12 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 ) -> StatusCode {
     // SAFETY: forwarded contract.
     unsafe {
-        with_instance::<M>(c, Func::SerializedFMUstateSize, |i| {
-            let f = Func::SerializedFMUstateSize;
-            let Some(size) = size.as_mut() else {
-                return i.fail(f, "size is NULL");
-            };
-            match state_handle::<M>(i, f, state) {
-                Ok(h) => {
-                    *size = i.serialize(&h.snap).len();
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
+        shared::serialized_fmu_state_size::<Instance<M>>(
+            c,
+            Func::SerializedFMUstateSize,
+            state,
+            size,
+        )
     }
 }
 
@@ -745,31 +392,9 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     bytes: *mut Byte,
     size: usize,
 ) -> StatusCode {
+    let (f, bytes) = (Func::SerializeFMUstate, bytes.cast::<u8>());
     // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SerializeFMUstate, |i| {
-            let f = Func::SerializeFMUstate;
-            let h = match state_handle::<M>(i, f, state) {
-                Ok(h) => h,
-                Err(s) => return s,
-            };
-            let blob = i.serialize(&h.snap);
-            if size != blob.len() {
-                return i.fail(
-                    f,
-                    &format!(
-                        "size = {size}, but the serialized state has {} bytes (see fmi2SerializedFMUstateSize)",
-                        blob.len()
-                    ),
-                );
-            }
-            let Some(out) = slice_mut(bytes.cast::<u8>(), size) else {
-                return i.fail(f, "serializedState[] is NULL");
-            };
-            out.copy_from_slice(&blob);
-            Status::Ok
-        })
-    }
+    unsafe { shared::serialize_fmu_state::<Instance<M>>(c, f, state, bytes, size) }
 }
 
 /// `fmi2DeSerializeFMUstate`: on any error nothing is allocated and `*state` is unchanged.
@@ -782,84 +407,35 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     size: usize,
     state: *mut FmuState,
 ) -> StatusCode {
+    let (f, bytes) = (Func::DeSerializeFMUstate, bytes.cast::<u8>());
     // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::DeSerializeFMUstate, |i| {
-            let f = Func::DeSerializeFMUstate;
-            let Some(out) = state.as_mut() else {
-                return i.fail(f, "the FMUstate* argument is NULL");
-            };
-            let Some(blob) = slice(bytes.cast::<u8>(), size) else {
-                return i.fail(f, "serializedState[] is NULL");
-            };
-            // Check the target before building anything.
-            let target = if out.is_null() {
-                None
-            } else {
-                match state_handle::<M>(i, f, *out) {
-                    Ok(h) => Some(h),
-                    Err(s) => return s,
-                }
-            };
-            let snap = match i.deserialize(blob) {
-                Ok(s) => s,
-                Err(e) => return i.fail(f, &e),
-            };
-            match target {
-                Some(h) => h.snap = snap,
-                None => *out = new_state(i, snap),
-            }
-            Status::Ok
-        })
-    }
+    unsafe { shared::deserialize_fmu_state::<Instance<M>>(c, f, bytes, size, state) }
 }
 
-/// `fmi2GetDirectionalDerivative`: not provided.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_directional_derivative<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetDirectionalDerivative, |i| {
-            i.fail(
-                Func::GetDirectionalDerivative,
-                "not provided by this FMU (providesDirectionalDerivative = false)",
-            )
-        })
-    }
+/// The functions this FMU does not provide: `fmi2Error` with the reason.
+macro_rules! not_provided {
+    ($($(#[$doc:meta])* $name:ident $func:ident $why:literal;)*) => {$(
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// FMI 2.0 pointer contract.
+        pub unsafe fn $name<M: Model>(c: Component) -> StatusCode {
+            // SAFETY: forwarded contract.
+            unsafe { with_instance::<M>(c, Func::$func, |i| i.fail(Func::$func, $why)) }
+        }
+    )*};
 }
 
-/// `fmi2SetRealInputDerivatives`: not provided.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn set_real_input_derivatives<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::SetRealInputDerivatives, |i| {
-            i.fail(
-                Func::SetRealInputDerivatives,
-                "not provided by this FMU (canInterpolateInputs = false)",
-            )
-        })
-    }
-}
-
-/// `fmi2GetRealOutputDerivatives`: not provided.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_real_output_derivatives<M: Model>(c: Component) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetRealOutputDerivatives, |i| {
-            i.fail(
-                Func::GetRealOutputDerivatives,
-                "not provided by this FMU (maxOutputDerivativeOrder = 0)",
-            )
-        })
-    }
+not_provided! {
+    /// `fmi2GetDirectionalDerivative`: not provided.
+    get_directional_derivative GetDirectionalDerivative
+        "not provided by this FMU (providesDirectionalDerivative = false)";
+    /// `fmi2SetRealInputDerivatives`: not provided.
+    set_real_input_derivatives SetRealInputDerivatives
+        "not provided by this FMU (canInterpolateInputs = false)";
+    /// `fmi2GetRealOutputDerivatives`: not provided.
+    get_real_output_derivatives GetRealOutputDerivatives
+        "not provided by this FMU (maxOutputDerivativeOrder = 0)";
 }
 
 /// `fmi2DoStep` (`noSetFMUStatePriorToCurrentPoint` is ignored).
@@ -890,100 +466,39 @@ pub unsafe fn cancel_step<M: Model>(c: Component) -> StatusCode {
     unsafe { with_instance::<M>(c, Func::CancelStep, |_| Status::Error) }
 }
 
-/// `fmi2GetStatus`: `fmi2Discard` (nothing is pending).
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_status<M: Model>(
-    c: Component,
-    kind: StatusKind,
-    value: *mut StatusCode,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetStatus, |i| {
-            if value.is_null() {
-                return i.fail(Func::GetStatus, "value is NULL");
+/// The status getters: `value` must not be NULL; the instance answers from `kind`.
+macro_rules! status {
+    ($($(#[$doc:meta])* $name:ident $func:ident $t:ty, |$i:ident, $kind:ident, $v:ident| $body:expr;)*) => {$(
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// FMI 2.0 pointer contract.
+        pub unsafe fn $name<M: Model>(c: Component, kind: StatusKind, value: *mut $t) -> StatusCode {
+            // SAFETY: forwarded contract.
+            unsafe {
+                with_instance::<M>(c, Func::$func, |$i| match value.as_mut() {
+                    Some($v) => {
+                        let $kind = kind;
+                        $body
+                    }
+                    None => $i.fail(Func::$func, "value is NULL"),
+                })
             }
-            i.get_status(kind)
-        })
-    }
+        }
+    )*};
 }
 
-/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` → the model time; others `fmi2Discard`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_real_status<M: Model>(
-    c: Component,
-    kind: StatusKind,
-    value: *mut Real,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetRealStatus, |i| match value.as_mut() {
-            Some(v) => i.get_real_status(kind, v),
-            None => i.fail(Func::GetRealStatus, "value is NULL"),
-        })
-    }
-}
-
-/// `fmi2GetIntegerStatus`: `fmi2Discard`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_integer_status<M: Model>(
-    c: Component,
-    kind: StatusKind,
-    value: *mut Integer,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetIntegerStatus, |i| {
-            if value.is_null() {
-                return i.fail(Func::GetIntegerStatus, "value is NULL");
-            }
-            i.get_integer_status(kind)
-        })
-    }
-}
-
-/// `fmi2GetBooleanStatus`: `fmi2Terminated` → false; others `fmi2Discard`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_boolean_status<M: Model>(
-    c: Component,
-    kind: StatusKind,
-    value: *mut Boolean,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetBooleanStatus, |i| match value.as_mut() {
-            Some(v) => i.get_boolean_status(kind, v),
-            None => i.fail(Func::GetBooleanStatus, "value is NULL"),
-        })
-    }
-}
-
-/// `fmi2GetStringStatus`: `fmi2Discard`.
-///
-/// # Safety
-/// FMI 2.0 pointer contract.
-pub unsafe fn get_string_status<M: Model>(
-    c: Component,
-    kind: StatusKind,
-    value: *mut FmiString,
-) -> StatusCode {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func::GetStringStatus, |i| {
-            if value.is_null() {
-                return i.fail(Func::GetStringStatus, "value is NULL");
-            }
-            i.get_string_status(kind)
-        })
-    }
+status! {
+    /// `fmi2GetStatus`: `fmi2Discard` (nothing is pending).
+    get_status GetStatus StatusCode, |i, kind, _v| i.get_status(kind);
+    /// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` → the model time; others `fmi2Discard`.
+    get_real_status GetRealStatus Real, |i, kind, v| i.get_real_status(kind, v);
+    /// `fmi2GetIntegerStatus`: `fmi2Discard`.
+    get_integer_status GetIntegerStatus Integer, |i, kind, _v| i.get_integer_status(kind);
+    /// `fmi2GetBooleanStatus`: `fmi2Terminated` → false; others `fmi2Discard`.
+    get_boolean_status GetBooleanStatus Boolean, |i, kind, v| i.get_boolean_status(kind, v);
+    /// `fmi2GetStringStatus`: `fmi2Discard`.
+    get_string_status GetStringStatus FmiString, |i, kind, _v| i.get_string_status(kind);
 }
 
 /// Export every function of the FMI 2.0 co-simulation API for one model type.

@@ -1,19 +1,24 @@
-//! One FMU instance: the safe, generic heart of the layer.
+//! One FMI 2.0 instance: what FMI 2.0 adds to the version-neutral [`Core`] (the
+//! value-reference table per base type, `fmi2Instantiate`'s arguments, the state of its
+//! state machine and the status codes).
 //!
 //! The C shims in [`super::abi`] turn raw arguments into slices and options
-//! (`None` = a NULL pointer where data was required), check the allowed-state
-//! mask ([`Instance::check`]) and then call one method here. Nothing in this
-//! module is `unsafe`.
+//! (`None` = a NULL pointer where data was required); the shared boundary
+//! ([`crate::shared::abi`]) checks the allowed-state mask and calls one method here.
+//! Nothing in this module is `unsafe`.
 
 use std::collections::HashMap;
-use std::ffi::{CStr, CString, c_char};
+use std::ffi::{CStr, c_char};
 use std::path::Path;
 
 use super::state::{FmiState, Func, Status};
 use crate::description::{BaseType, Causality, ModelDescription, Variability};
 use crate::envelope;
-use crate::logger::{Logger, Sink};
+use crate::logger::{Errors, Logger, Sink};
 use crate::model::{Log, Model};
+use crate::shared::instance::{Core, StepError, check_experiment};
+use crate::shared::settable_mask;
+use crate::shared::values::{self, Element, Rules};
 
 /// The layer's part of an FMI 2 instance state (in the serialized envelope too).
 type LayerState = envelope::LayerState<FmiState>;
@@ -36,30 +41,21 @@ pub(crate) struct Slot {
     variability: Variability,
     /// The states ([`FmiState::bit`]) in which `fmi2Set*` may set it: [`set_refusal`]
     /// evaluated once for every state, so the setters test one bit.
-    settable: u8,
-    /// Whether `fmi2SetReal` of it needs the model's whole-call check
-    /// ([`Model::real_in_check_reals`]; `false` for the other base types).
-    in_check_reals: bool,
-    /// The model's key of it ([`Model::real_key`]; the value reference itself for the
-    /// other base types), passed to the model's `_at` methods.
-    key: u32,
+    settable: u16,
+    /// The model's value reference, key and whole-call flag.
+    element: Element,
 }
 
 impl Slot {
-    fn new(var: u32, causality: Causality, variability: Variability) -> Slot {
+    fn new(var: u32, causality: Causality, variability: Variability, element: Element) -> Slot {
         let mut slot = Slot {
             var,
             causality,
             variability,
             settable: 0,
-            in_check_reals: false,
-            key: 0,
+            element,
         };
-        for state in FmiState::ALL {
-            if set_refusal(slot, state).is_none() {
-                slot.settable |= state.bit();
-            }
-        }
+        slot.settable = settable_mask(|state| set_refusal(slot, state));
         slot
     }
 }
@@ -83,13 +79,14 @@ impl Table {
             .enumerate()
             .filter(|(_, v)| v.kind.base_type() == base)
             .map(|(i, v)| {
-                let (key, in_check_reals) = model(v.value_reference);
-                let slot = Slot {
+                let vr = v.value_reference;
+                let (key, whole_call) = model(vr);
+                let element = Element {
+                    vr,
                     key,
-                    in_check_reals,
-                    ..Slot::new(i as u32, v.causality, v.variability)
+                    whole_call,
                 };
-                (v.value_reference, slot)
+                (vr, Slot::new(i as u32, v.causality, v.variability, element))
             })
             .collect();
         let max = vars.iter().map(|(vr, _)| *vr as usize).max();
@@ -122,11 +119,10 @@ impl Table {
         }
     }
 
-    /// The model's key of `vr`, a value reference the caller found in this table (one
-    /// lookup in the layer's own table, cheaper than keeping a copy of the keys of a call).
+    /// The model's key of `vr`, a value reference the caller found in this table.
     #[inline]
     fn key(&self, vr: u32) -> u32 {
-        self.get(vr).map_or(vr, |s| s.key)
+        self.get(vr).map_or(vr, |s| s.element.key)
     }
 }
 
@@ -136,8 +132,8 @@ fn sparse_get(h: &HashMap<u32, Slot>, vr: u32) -> Option<&Slot> {
     h.get(&vr)
 }
 
-/// The most values an `fmi2Set*` call may have to be validated with its keys kept on the
-/// stack ([`Instance::set_short`]); longer calls look each value up again to apply it.
+/// The most values an `fmi2Set*` call may have to be resolved into elements on the
+/// stack; longer calls use the instance's scratch vector (allocated once).
 const SHORT_CALL: usize = 4;
 
 /// Per-base-type index tables.
@@ -201,6 +197,15 @@ fn set_refusal(slot: Slot, state: FmiState) -> Option<&'static str> {
     }
 }
 
+/// How a refusal names the value of `vr` (found in `table`).
+#[cold]
+fn what(desc: &ModelDescription, table: &Table, vr: u32) -> String {
+    let name = table
+        .get(vr)
+        .map_or("?", |s| desc.variables[s.var as usize].name.as_str());
+    format!("variable '{name}' (vr {vr})")
+}
+
 /// A copy of an instance state (`fmi2GetFMUstate`).
 #[derive(Clone)]
 pub(crate) struct Snapshot<M> {
@@ -225,22 +230,11 @@ pub(crate) struct InstantiateArgs<'a> {
 
 /// One instance.
 pub(crate) struct Instance<M: Model> {
-    /// Unique in the process; tags the FMU states this instance creates.
-    pub(crate) id: u64,
-    model: M,
-    /// The freshly instantiated model, for `fmi2Reset`.
-    fresh: M,
+    core: Core<M>,
     layer: LayerState,
-    pub(crate) log: Logger,
     index: VrIndex,
-    /// Backing store of the strings last returned by `fmi2GetString`.
-    strings_out: Vec<CString>,
-}
-
-fn next_id() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(1);
-    NEXT.fetch_add(1, Ordering::Relaxed)
+    /// The elements of a setter call longer than [`SHORT_CALL`] (kept for the next one).
+    scratch: Vec<Element>,
 }
 
 fn fresh_layer(desc: &ModelDescription) -> LayerState {
@@ -258,7 +252,8 @@ impl<M: Model> Instance<M> {
         if !args.have_functions {
             return None; // no logger to tell
         }
-        let mut log = Logger::new(raw, args.instance_name.unwrap_or("?"), args.logging_on);
+        let name = args.instance_name.unwrap_or("?");
+        let mut log = Logger::new(raw, name, args.logging_on, Errors::Always);
         if args.instance_name.is_none() {
             log.error(&format!("{f}: instanceName is NULL or not UTF-8"));
             return None;
@@ -322,35 +317,22 @@ impl<M: Model> Instance<M> {
         let index = VrIndex::build(&model);
         let layer = fresh_layer(desc);
         Some(Instance {
-            id: next_id(),
-            fresh: model.clone(),
-            model,
+            core: Core::new(model, log),
             layer,
-            log,
             index,
-            strings_out: Vec::new(),
+            scratch: Vec::new(),
         })
     }
 
     fn desc(&self) -> &ModelDescription {
-        self.model.description()
+        self.core.model.description()
     }
 
     /// Log an error of `func` and return `fmi2Error`.
     #[cold]
     pub(crate) fn fail(&self, func: Func, message: &str) -> Status {
-        self.log.error(&format!("{func}: {message}"));
+        self.core.log_error(&func, message);
         Status::Error
-    }
-
-    /// The allowed-state check: `Err(fmi2Error)` (logged) if `func` may not be called now.
-    #[inline]
-    pub(crate) fn check(&self, func: Func) -> Result<(), Status> {
-        if func.allowed_in(self.layer.state) {
-            Ok(())
-        } else {
-            Err(self.wrong_state(func))
-        }
     }
 
     #[cold]
@@ -363,15 +345,6 @@ impl<M: Model> Instance<M> {
                 func.allowed_states()
             ),
         )
-    }
-
-    /// A panic was caught in `func`: the instance is unusable from now on.
-    #[cold]
-    pub(crate) fn on_panic(&mut self, func: Func, what: &str) {
-        self.layer.state = FmiState::Fatal;
-        self.log.fatal(&format!(
-            "{func}: internal error (panic: {what}); the instance is in state Fatal and can only be freed"
-        ));
     }
 
     #[cold]
@@ -391,40 +364,8 @@ impl<M: Model> Instance<M> {
     fn not_settable(&self, func: Func, slot: Slot, vr: u32) -> Status {
         let state = self.layer.state;
         let why = set_refusal(slot, state).unwrap_or("cannot be set in this state");
-        self.fail(
-            func,
-            &format!(
-                "variable '{}' (vr {vr}) {why} (state {state}); nothing was set",
-                self.var_name(slot)
-            ),
-        )
-    }
-
-    #[cold]
-    fn refused(
-        &self,
-        func: Func,
-        slot: Slot,
-        vr: u32,
-        v: &dyn std::fmt::Debug,
-        why: &str,
-    ) -> Status {
-        self.fail(
-            func,
-            &format!(
-                "value {v:?} for variable '{}' (vr {vr}) refused: {why}; nothing was set",
-                self.var_name(slot)
-            ),
-        )
-    }
-
-    #[cold]
-    fn batch_refused(&self, func: Func, why: &str) -> Status {
-        self.fail(func, &format!("values refused: {why}; nothing was set"))
-    }
-
-    fn var_name(&self, slot: Slot) -> &str {
-        &self.desc().variables[slot.var as usize].name
+        let name = &self.desc().variables[slot.var as usize].name;
+        self.fail(func, &values::not_settable(name, vr, why, &state))
     }
 
     // ---------------------------------------------------------------- lifecycle
@@ -437,17 +378,9 @@ impl<M: Model> Instance<M> {
         n: usize,
         categories: Option<&[Option<&str>]>,
     ) -> Status {
-        let f = Func::SetDebugLogging;
-        let Some(cats) = categories else {
-            return self.null(f, "categories[]", n);
-        };
-        if cats.is_empty() {
-            self.log.set_all(on);
-            return Status::Ok;
-        }
-        match self.log.set_listed(cats, on) {
+        match self.core.set_debug_logging(on, n, categories) {
             Ok(()) => Status::Ok,
-            Err(e) => self.fail(f, &e),
+            Err(e) => self.fail(Func::SetDebugLogging, &e),
         }
     }
 
@@ -458,53 +391,37 @@ impl<M: Model> Instance<M> {
         stop_time_defined: bool,
         stop_time: f64,
     ) -> Status {
-        let f = Func::SetupExperiment;
-        if !start_time.is_finite() {
-            return self.fail(f, &format!("startTime = {start_time} is not finite"));
-        }
-        if stop_time_defined && !(stop_time.is_finite() && stop_time >= start_time) {
-            return self.fail(
-                f,
-                &format!("stopTime = {stop_time} must be finite and >= startTime = {start_time}"),
-            );
+        let stop_time = stop_time_defined.then_some(stop_time);
+        if let Err(e) = check_experiment(start_time, stop_time) {
+            return self.fail(Func::SetupExperiment, &e);
         }
         self.layer.start_time = start_time;
-        self.layer.stop_time = stop_time_defined.then_some(stop_time);
+        self.layer.stop_time = stop_time;
         Status::Ok
     }
 
     /// `fmi2EnterInitializationMode`; on a model error the instance is restored
     /// and stays in `Instantiated`.
     pub(crate) fn enter_initialization_mode(&mut self) -> Status {
-        let backup = self.model.clone();
-        match self
-            .model
-            .enter_initialization(self.layer.start_time, self.layer.stop_time)
-        {
+        let (start, stop) = (self.layer.start_time, self.layer.stop_time);
+        match self.core.enter_initialization(start, stop) {
             Ok(()) => {
                 self.layer.state = FmiState::InitializationMode;
                 Status::Ok
             }
-            Err(e) => {
-                self.model = backup;
-                self.fail(Func::EnterInitializationMode, &e)
-            }
+            Err(e) => self.fail(Func::EnterInitializationMode, &e),
         }
     }
 
     /// `fmi2ExitInitializationMode`; on a model error the instance is restored
     /// and stays in `InitializationMode`.
     pub(crate) fn exit_initialization_mode(&mut self) -> Status {
-        let backup = self.model.clone();
-        match self.model.exit_initialization(&self.log) {
+        match self.core.exit_initialization() {
             Ok(()) => {
                 self.layer.state = FmiState::StepComplete;
                 Status::Ok
             }
-            Err(e) => {
-                self.model = backup;
-                self.fail(Func::ExitInitializationMode, &e)
-            }
+            Err(e) => self.fail(Func::ExitInitializationMode, &e),
         }
     }
 
@@ -516,39 +433,33 @@ impl<M: Model> Instance<M> {
 
     /// `fmi2Reset`: back to the freshly instantiated model (logging settings are kept).
     pub(crate) fn reset(&mut self) -> Status {
-        self.model = self.fresh.clone();
-        self.layer = fresh_layer(self.fresh.description());
-        self.strings_out.clear();
+        self.core.reset();
+        self.layer = fresh_layer(self.core.fresh.description());
         Status::Ok
     }
 
     /// `fmi2DoStep`.
     #[inline]
     pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Status {
-        if !(t.is_finite() && h.is_finite() && h > 0.0) {
-            return self.fail(
-                Func::DoStep,
-                &format!(
-                    "currentCommunicationPoint = {t} must be finite and communicationStepSize = {h} finite and > 0"
-                ),
-            );
-        }
-        match self.model.do_step(t, h, &self.log) {
+        match self.core.step(t, h) {
             Ok(()) => Status::Ok,
-            Err(e) => self.step_failed(t, h, e),
+            Err(e) => self.step_error(e),
         }
     }
 
-    /// The model's message is moved here and dropped here, out of line: the step's
-    /// path keeps no cleanup code (and fewer saved registers).
     #[cold]
     #[inline(never)]
-    fn step_failed(&mut self, t: f64, h: f64, e: String) -> Status {
-        self.layer.state = FmiState::Error;
-        self.fail(
-            Func::DoStep,
-            &format!("step [{t}, {t} + {h}) failed: {e}; the instance is now in state Error"),
-        )
+    fn step_error(&mut self, e: StepError) -> Status {
+        match e {
+            StepError::Refused(why) => self.fail(Func::DoStep, &why),
+            StepError::Failed(why) => {
+                self.layer.state = FmiState::Error;
+                self.fail(
+                    Func::DoStep,
+                    &format!("{why}; the instance is now in state Error"),
+                )
+            }
+        }
     }
 
     // ---------------------------------------------------------------- getters
@@ -576,7 +487,7 @@ impl<M: Model> Instance<M> {
             let Some(slot) = table.get(*r) else {
                 return self.unknown_vr(func, base, *r);
             };
-            *o = read(&self.model, slot.key, *r);
+            *o = read(&self.core.model, slot.element.key, *r);
             return Status::Ok;
         }
         self.get_many(func, base, vr, out, read)
@@ -600,7 +511,7 @@ impl<M: Model> Instance<M> {
             }
         }
         for (o, &r) in out.iter_mut().zip(vr) {
-            *o = read(&self.model, table.key(r), r);
+            *o = read(&self.core.model, table.key(r), r);
         }
         Status::Ok
     }
@@ -665,190 +576,89 @@ impl<M: Model> Instance<M> {
                 return self.unknown_vr(f, BaseType::String, r);
             }
         }
-        self.strings_out = vr
-            .iter()
-            .map(|&r| crate::logger::c_string(self.model.get_string(r)))
-            .collect();
-        for (o, s) in out.iter_mut().zip(&self.strings_out) {
-            *o = s.as_ptr();
-        }
+        self.core.hand_out_strings(vr.iter().copied(), out);
         Status::Ok
     }
 
     // ---------------------------------------------------------------- setters
 
-    /// The two-phase setter: validate every element (value reference, causality and
-    /// variability in the current state, layer check, model check), then the whole call
-    /// (the model's batch check, when the call sets a variable that needs it), then apply
-    /// all. The model gets each value's key from the layer's table: the model itself never
-    /// decodes a value reference on this path.
-    #[allow(clippy::too_many_arguments)]
+    /// The element of `r`, known and settable in this state (`Err`: the refusal, logged).
+    #[inline(always)]
+    fn resolve(
+        &self,
+        func: Func,
+        base: BaseType,
+        table: &Table,
+        r: u32,
+    ) -> Result<Element, Status> {
+        let Some(slot) = table.get(r) else {
+            return Err(self.unknown_vr(func, base, r));
+        };
+        if slot.settable & u16::from(self.layer.state.bit()) == 0 {
+            return Err(self.not_settable(func, *slot, r));
+        }
+        Ok(slot.element)
+    }
+
+    /// The two-phase setter ([`Rules::set`]) after every value reference is resolved
+    /// (known, settable now). A short call (the usual case in a cycle: the inputs) keeps
+    /// its elements in a stack array, a longer one in the instance's scratch vector.
     #[inline]
-    fn set_values<T: Copy + std::fmt::Debug>(
+    fn set_values<T: Copy + std::fmt::Debug, L, C, B, A>(
         &mut self,
         func: Func,
         base: BaseType,
         vr: Option<&[u32]>,
         values: Option<&[T]>,
         n: usize,
-        layer_check: impl Fn(T) -> Option<&'static str>,
-        model_check: impl Fn(&M, u32, u32, T) -> Result<(), String>,
-        batch_check: impl Fn(&M, &[u32], &[T]) -> Result<(), String>,
-        apply: impl Fn(&mut M, u32, u32, T),
-    ) -> Status {
+        rules: Rules<L, C, B, A>,
+    ) -> Status
+    where
+        L: Fn(T) -> Option<&'static str>,
+        C: Fn(&M, u32, u32, T) -> Result<(), String>,
+        B: Fn(&M, &[u32], &[T]) -> Result<(), String>,
+        A: Fn(&mut M, u32, u32, T),
+    {
         let Some(vr) = vr else {
             return self.null(func, "vr[]", n);
         };
         let Some(values) = values else {
             return self.null(func, "value[]", n);
         };
-        // A short call (the usual case in a cycle: the inputs) keeps the keys of its
-        // validated values in a stack array, so each value is looked up once.
-        if vr.len().min(values.len()) <= SHORT_CALL {
-            self.set_short(
-                func,
-                base,
-                vr,
-                values,
-                layer_check,
-                model_check,
-                batch_check,
-                apply,
-            )
+        let k = vr.len().min(values.len());
+        let (vr, values) = (&vr[..k], &values[..k]);
+        let table = self.index.table(base);
+        let mut short = [Element::default(); SHORT_CALL];
+        let mut long = Vec::new();
+        let elements: &mut [Element] = if k <= SHORT_CALL {
+            &mut short[..k]
         } else {
-            self.set_long(
-                func,
-                base,
-                vr,
-                values,
-                layer_check,
-                model_check,
-                batch_check,
-                apply,
-            )
-        }
-    }
-
-    /// The checks of one value of a setter call, in the order the standard's refusals are
-    /// reported: a known value reference, settable in this state, the layer's check of
-    /// the value, the model's own check. `Err` is the refusal's status (logged).
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn check_value<'t, T: Copy + std::fmt::Debug>(
-        &self,
-        func: Func,
-        base: BaseType,
-        table: &'t Table,
-        state: FmiState,
-        r: u32,
-        v: T,
-        layer_check: &impl Fn(T) -> Option<&'static str>,
-        model_check: &impl Fn(&M, u32, u32, T) -> Result<(), String>,
-    ) -> Result<&'t Slot, Status> {
-        let Some(slot) = table.get(r) else {
-            return Err(self.unknown_vr(func, base, r));
+            long = std::mem::take(&mut self.scratch);
+            long.clear();
+            long.resize(k, Element::default());
+            &mut long
         };
-        if slot.settable & state.bit() == 0 {
-            return Err(self.not_settable(func, *slot, r));
-        }
-        if let Some(why) = layer_check(v) {
-            return Err(self.refused(func, *slot, r, &v, why));
-        }
-        if let Err(e) = model_check(&self.model, slot.key, r, v) {
-            return Err(self.refused(func, *slot, r, &v, &e));
-        }
-        Ok(slot)
-    }
-
-    /// The model's check of the whole call, when one of its values asked for it
-    /// (`whole_call`); `Err` is the refusal's status (logged).
-    #[inline(always)]
-    fn check_whole_call<T: Copy>(
-        &self,
-        func: Func,
-        whole_call: bool,
-        vr: &[u32],
-        values: &[T],
-        batch_check: &impl Fn(&M, &[u32], &[T]) -> Result<(), String>,
-    ) -> Result<(), Status> {
-        if whole_call {
-            let k = vr.len().min(values.len());
-            if let Err(e) = batch_check(&self.model, &vr[..k], &values[..k]) {
-                return Err(self.batch_refused(func, &e));
-            }
-        }
-        Ok(())
-    }
-
-    /// [`Instance::set_values`] of more than [`SHORT_CALL`] values, out of line: each
-    /// value looked up to check it, and again to apply it.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(never)]
-    fn set_long<T: Copy + std::fmt::Debug>(
-        &mut self,
-        func: Func,
-        base: BaseType,
-        vr: &[u32],
-        values: &[T],
-        layer_check: impl Fn(T) -> Option<&'static str>,
-        model_check: impl Fn(&M, u32, u32, T) -> Result<(), String>,
-        batch_check: impl Fn(&M, &[u32], &[T]) -> Result<(), String>,
-        apply: impl Fn(&mut M, u32, u32, T),
-    ) -> Status {
-        let state = self.layer.state;
-        let table = self.index.table(base);
-        let mut whole_call = false;
-        for (&r, &v) in vr.iter().zip(values) {
-            match self.check_value(func, base, table, state, r, v, &layer_check, &model_check) {
-                Ok(slot) => whole_call |= slot.in_check_reals,
-                Err(refused) => return refused,
-            }
-        }
-        if let Err(refused) = self.check_whole_call(func, whole_call, vr, values, &batch_check) {
-            return refused;
-        }
-        for (&r, &v) in vr.iter().zip(values) {
-            apply(&mut self.model, table.key(r), r, v);
-        }
-        Status::Ok
-    }
-
-    /// [`Instance::set_values`] of at most [`SHORT_CALL`] values: the same checks in the
-    /// same order, each value looked up once, its key kept in a stack array until the
-    /// whole call has passed.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn set_short<T: Copy + std::fmt::Debug>(
-        &mut self,
-        func: Func,
-        base: BaseType,
-        vr: &[u32],
-        values: &[T],
-        layer_check: impl Fn(T) -> Option<&'static str>,
-        model_check: impl Fn(&M, u32, u32, T) -> Result<(), String>,
-        batch_check: impl Fn(&M, &[u32], &[T]) -> Result<(), String>,
-        apply: impl Fn(&mut M, u32, u32, T),
-    ) -> Status {
-        let state = self.layer.state;
-        let table = self.index.table(base);
-        let mut keys = [0u32; SHORT_CALL];
-        let mut whole_call = false;
-        for ((&r, &v), key) in vr.iter().zip(values).zip(&mut keys) {
-            match self.check_value(func, base, table, state, r, v, &layer_check, &model_check) {
-                Ok(slot) => {
-                    whole_call |= slot.in_check_reals;
-                    *key = slot.key;
+        let mut status = Status::Ok;
+        for (e, &r) in elements.iter_mut().zip(vr) {
+            match self.resolve(func, base, table, r) {
+                Ok(x) => *e = x,
+                Err(s) => {
+                    status = s;
+                    break;
                 }
-                Err(refused) => return refused,
             }
         }
-        if let Err(refused) = self.check_whole_call(func, whole_call, vr, values, &batch_check) {
-            return refused;
+        if status == Status::Ok {
+            let what = |m: &M, i: usize| what(m.description(), table, vr[i]);
+            let r = rules.set(&mut self.core.model, elements, vr, values, what);
+            if let Err(e) = r {
+                status = self.fail(func, &e);
+            }
         }
-        for ((&r, &v), &key) in vr.iter().zip(values).zip(&keys) {
-            apply(&mut self.model, key, r, v);
+        if k > SHORT_CALL {
+            self.scratch = long;
         }
-        Status::Ok
+        status
     }
 
     /// `fmi2SetReal`: non-finite values are refused.
@@ -859,17 +669,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[f64]>,
         n: usize,
     ) -> Status {
-        self.set_values(
-            Func::SetReal,
-            BaseType::Real,
-            vr,
-            values,
-            n,
-            |v: f64| (!v.is_finite()).then_some("not finite"),
-            M::check_real_at,
-            M::check_reals,
-            M::set_real_at,
-        )
+        let rules = Rules {
+            layer: |v: f64| (!v.is_finite()).then_some("not finite"),
+            model: M::check_real_at,
+            batch: M::check_reals,
+            apply: M::set_real_at,
+        };
+        self.set_values(Func::SetReal, BaseType::Real, vr, values, n, rules)
     }
 
     /// `fmi2SetInteger`.
@@ -879,17 +685,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[i32]>,
         n: usize,
     ) -> Status {
-        self.set_values(
-            Func::SetInteger,
-            BaseType::Integer,
-            vr,
-            values,
-            n,
-            |_| None,
-            |m, _, r, v| m.check_integer(r, v),
-            |_, _, _| Ok(()),
-            |m, _, r, v| m.set_integer(r, v),
-        )
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v| m.check_integer(r, v),
+            batch: |_: &M, _: &[u32], _: &[i32]| Ok(()),
+            apply: |m: &mut M, _, r, v| m.set_integer(r, v),
+        };
+        self.set_values(Func::SetInteger, BaseType::Integer, vr, values, n, rules)
     }
 
     /// `fmi2SetBoolean`: 0 is false, any other value true.
@@ -899,17 +701,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[i32]>,
         n: usize,
     ) -> Status {
-        self.set_values(
-            Func::SetBoolean,
-            BaseType::Boolean,
-            vr,
-            values,
-            n,
-            |_| None,
-            |m, _, r, v| m.check_boolean(r, v != 0),
-            |_, _, _| Ok(()),
-            |m, _, r, v| m.set_boolean(r, v != 0),
-        )
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v: i32| m.check_boolean(r, v != 0),
+            batch: |_: &M, _: &[u32], _: &[i32]| Ok(()),
+            apply: |m: &mut M, _, r, v: i32| m.set_boolean(r, v != 0),
+        };
+        self.set_values(Func::SetBoolean, BaseType::Boolean, vr, values, n, rules)
     }
 
     /// `fmi2SetString`: an element `None` is a NULL or non-UTF-8 string (refused).
@@ -923,54 +721,33 @@ impl<M: Model> Instance<M> {
         let Some(values) = values else {
             return self.null(f, "value[]", n);
         };
-        let mut strs: Vec<&str> = Vec::with_capacity(values.len());
-        for (i, v) in values.iter().enumerate() {
-            match v.map(|c| c.to_str()) {
-                Some(Ok(s)) => strs.push(s),
-                Some(Err(_)) => return self.fail(f, &format!("value[{i}] is not UTF-8")),
-                None => return self.fail(f, &format!("value[{i}] is NULL")),
-            }
-        }
-        self.set_values(
-            f,
-            BaseType::String,
-            vr,
-            Some(&strs),
-            n,
-            |_| None,
-            |m, _, r, v| m.check_string(r, v),
-            |_, _, _| Ok(()),
-            |m, _, r, v| m.set_string(r, v),
-        )
+        let strs = match values::utf8(values, "value") {
+            Ok(s) => s,
+            Err(e) => return self.fail(f, &e),
+        };
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v: &str| m.check_string(r, v),
+            batch: |_: &M, _: &[u32], _: &[&str]| Ok(()),
+            apply: |m: &mut M, _, r, v: &str| m.set_string(r, v),
+        };
+        self.set_values(f, BaseType::String, vr, Some(&strs), n, rules)
     }
 
     // ---------------------------------------------------------------- FMU state
 
-    /// `fmi2GetFMUstate`: a copy of the model and the layer state.
-    pub(crate) fn snapshot(&self) -> Snapshot<M> {
-        Snapshot {
-            model: self.model.clone(),
-            layer: self.layer,
-        }
-    }
-
-    /// `fmi2SetFMUstate`.
-    pub(crate) fn restore(&mut self, s: &Snapshot<M>) {
-        self.model = s.model.clone();
-        self.layer = s.layer;
-    }
-
     /// The serialized form of `s` (see [`crate::envelope`]).
-    pub(crate) fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
+    fn serialize_snapshot(&self, s: &Snapshot<M>) -> Vec<u8> {
         let mut payload = Vec::new();
         s.model.serialize(&mut payload);
         envelope::encode(&self.desc().guid, &s.layer, &payload)
     }
 
     /// Parse a serialized state; nothing is modified.
-    pub(crate) fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
+    fn deserialize_snapshot(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
         let (layer, payload) = envelope::decode(bytes, &self.desc().guid)?;
         let model = self
+            .core
             .model
             .deserialize(payload)
             .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
@@ -999,7 +776,7 @@ impl<M: Model> Instance<M> {
         match self.status_kind(Func::GetRealStatus, kind) {
             Err(()) => Status::Error,
             Ok(()) if kind == status_kind::LAST_SUCCESSFUL_TIME => {
-                *out = self.model.time();
+                *out = self.core.model.time();
                 Status::Ok
             }
             Ok(()) => Status::Discard,
@@ -1030,5 +807,66 @@ impl<M: Model> Instance<M> {
         let _ = status_kind::DO_STEP_STATUS;
         self.status_kind(Func::GetStringStatus, kind)
             .map_or(Status::Error, |()| Status::Discard)
+    }
+}
+
+impl<M: Model> crate::shared::abi::Abi for Instance<M> {
+    type Model = M;
+    type Func = Func;
+    type Status = Status;
+    type Snapshot = Snapshot<M>;
+    const SALTS: (u64, u64) = (0x1157_a9ce, 0x5747_e000);
+    const FMU_STATE: &'static str = "FMUstate";
+    const SIZE_FUNCTION: &'static str = "fmi2SerializedFMUstateSize";
+    const OK: Status = Status::Ok;
+    const ERROR: Status = Status::Error;
+    const FATAL: Status = Status::Fatal;
+
+    #[inline]
+    fn code(status: Status) -> std::ffi::c_int {
+        status as std::ffi::c_int
+    }
+
+    fn id(&self) -> u64 {
+        self.core.id
+    }
+
+    #[inline]
+    fn check(&self, func: Func) -> Result<(), Status> {
+        if func.allowed_in(self.layer.state) {
+            Ok(())
+        } else {
+            Err(self.wrong_state(func))
+        }
+    }
+
+    #[cold]
+    fn on_panic(&mut self, func: Func, what: &str) {
+        self.layer.state = FmiState::Fatal;
+        self.core.log_panic(&func, what);
+    }
+
+    fn fail(&self, func: Func, message: &str) -> Status {
+        Instance::fail(self, func, message)
+    }
+
+    fn snapshot(&self) -> Snapshot<M> {
+        Snapshot {
+            model: self.core.model.clone(),
+            layer: self.layer,
+        }
+    }
+
+    fn restore(&mut self, s: &Snapshot<M>) {
+        self.core.model = s.model.clone();
+        self.layer = s.layer;
+    }
+
+    fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
+        self.serialize_snapshot(s)
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
+        self.deserialize_snapshot(bytes)
     }
 }

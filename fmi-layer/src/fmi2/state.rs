@@ -294,20 +294,26 @@ impl Func {
 
     /// Human-readable list of the states in which the function is allowed.
     pub fn allowed_states(self) -> String {
-        let names: Vec<&str> = FmiState::ALL
-            .iter()
-            .filter(|s| self.allowed_in(**s))
-            .map(|s| s.name())
-            .collect();
-        if names.is_empty() {
-            if self == Func::CancelStep {
-                "StepInProgress only (never reached: fmi2DoStep is synchronous)".to_string()
-            } else {
-                "none".to_string()
-            }
-        } else {
-            names.join(", ")
+        if self == Func::CancelStep {
+            return "StepInProgress only (never reached: fmi2DoStep is synchronous)".to_string();
         }
+        crate::shared::allowed_states(self)
+    }
+}
+
+impl crate::shared::States for FmiState {
+    const ALL: &'static [Self] = &FmiState::ALL;
+    #[inline]
+    fn bit(self) -> u16 {
+        u16::from(FmiState::bit(self))
+    }
+}
+
+impl crate::shared::Funcs for Func {
+    type State = FmiState;
+    #[inline]
+    fn mask(self) -> u16 {
+        u16::from(Func::mask(self))
     }
 }
 

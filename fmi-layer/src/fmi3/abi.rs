@@ -2,7 +2,9 @@
 //! generic shim bodies, and the [`export_fmi3!`](crate::export_fmi3) macro that exports
 //! every function `fmi3Functions.h` declares.
 //!
-//! **All `unsafe` code of the FMI 3.0 layer lives in this file.** Every shim:
+//! **All `unsafe` code of the FMI 3.0 layer lives in this file and in the boundary both
+//! versions share (`crate::shared::abi`: handles, panic guard, FMU-state functions).**
+//! Every shim:
 //!
 //! 1. refuses a NULL (or foreign) `fmi3Instance` with `fmi3Error` without touching memory;
 //! 2. runs its whole body inside [`std::panic::catch_unwind`]: a panic never crosses the
@@ -27,10 +29,11 @@
 use std::ffi::{CStr, c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use crate::logger::{Errors, Level, Logger, Sink};
 use crate::model::Model;
+use crate::shared::abi::{self as shared, c_str, c_strs, slice, slice_mut, utf8_strs};
 
-use super::instance::{Instance, InstantiateArgs, Kind, Snapshot, c_string};
-use super::logger::{Logger3, Sink};
+use super::instance::{Instance, InstantiateArgs, Kind};
 use super::state::{Func3, Status3};
 
 /// `fmi3Instance`.
@@ -56,90 +59,42 @@ pub type UnusedCallback = *const c_void;
 
 /// The host's log callback and environment; the only place it is called.
 struct CSink {
-    callback: LogMessageCallback,
+    callback: Option<LogMessageCallback>,
     env: InstanceEnvironment,
 }
 
-// SAFETY: the environment pointer is only passed back to the host's callback, on the
-// thread that calls into the instance (FMI 3.0 forbids concurrent calls on one instance).
-unsafe impl Send for CSink {}
-
 impl Sink for CSink {
-    fn emit(&self, status: Status3, category: &str, message: &str) {
-        let (cat, msg) = (c_string(category), c_string(message));
-        // SAFETY: the host's fmi3LogMessageCallback, called with the environment it gave
-        // and two valid NUL-terminated strings that outlive the call.
-        unsafe { (self.callback)(self.env, status as StatusCode3, cat.as_ptr(), msg.as_ptr()) }
+    fn present(&self) -> bool {
+        self.callback.is_some()
     }
-}
 
-const fn magic(id: &str, salt: u64) -> u64 {
-    let b = id.as_bytes();
-    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ salt;
-    let mut i = 0;
-    while i < b.len() {
-        h = (h ^ b[i] as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        i += 1;
-    }
-    h | 1 // never 0, the "freed" value
-}
-
-/// What an `fmi3Instance` points to.
-#[repr(C)]
-struct Handle<M: Model> {
-    magic: u64,
-    inst: Instance<M>,
-}
-
-impl<M: Model> Handle<M> {
-    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x3f31_a9ce);
-}
-
-/// What an `fmi3FMUState` points to.
-#[repr(C)]
-struct StateHandle<M: Model> {
-    magic: u64,
-    owner: u64,
-    snap: Snapshot<M>,
-}
-
-impl<M: Model> StateHandle<M> {
-    const MAGIC: u64 = magic(M::MODEL_IDENTIFIER, 0x3f57_e000);
-}
-
-/// The instance behind `c`, or `None` for NULL / wrong magic.
-///
-/// # Safety
-/// `c` is NULL or a pointer returned by an `fmi3Instantiate*` of `M` and not yet freed.
-unsafe fn handle<'a, M: Model>(c: Fmi3Instance) -> Option<&'a mut Handle<M>> {
-    if c.is_null() || !c.cast::<Handle<M>>().is_aligned() {
-        return None;
-    }
-    let h = c.cast::<Handle<M>>();
-    // SAFETY: per the contract `c` points to a live Handle<M>; its first field is the
-    // magic word (repr(C)), read before anything else.
-    unsafe {
-        if std::ptr::addr_of!((*h).magic).read() != Handle::<M>::MAGIC {
-            return None;
+    /// `fmi3LogMessageCallback` has no instance name (the environment identifies it).
+    fn emit(&self, _name: &CStr, level: Level, category: &CStr, message: &CStr) {
+        let status = match level {
+            Level::Ok => Status3::Ok,
+            Level::Warning => Status3::Warning,
+            Level::Error => Status3::Error,
+            Level::Fatal => Status3::Fatal,
+        };
+        if let Some(cb) = self.callback {
+            // SAFETY: the host's fmi3LogMessageCallback, called with the environment it
+            // gave and two valid NUL-terminated strings that outlive the call.
+            unsafe {
+                cb(
+                    self.env,
+                    status as StatusCode3,
+                    category.as_ptr(),
+                    message.as_ptr(),
+                )
+            }
         }
-        Some(&mut *h)
     }
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> &str {
-    if let Some(s) = p.downcast_ref::<&'static str>() {
-        s
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s
-    } else {
-        "non-string panic payload"
-    }
-}
-
-/// Run `body` on the instance behind `c` after the state check, catching panics.
+/// [`shared::with_instance`] for the FMI 3.0 instance of `M`.
 ///
 /// # Safety
-/// As for [`handle`].
+/// `c` is NULL or a live `fmi3Instance` of `M`.
 #[inline]
 unsafe fn with_instance<M: Model>(
     c: Fmi3Instance,
@@ -147,87 +102,7 @@ unsafe fn with_instance<M: Model>(
     body: impl FnOnce(&mut Instance<M>) -> Status3,
 ) -> StatusCode3 {
     // SAFETY: forwarded contract.
-    let Some(h) = (unsafe { handle::<M>(c) }) else {
-        return Status3::Error as StatusCode3;
-    };
-    let inst: *mut Instance<M> = &mut h.inst;
-    let r = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: `inst` is valid for the whole call; the reference ends with the closure.
-        let inst = unsafe { &mut *inst };
-        match inst.check(func) {
-            Ok(()) => body(inst),
-            Err(s) => s,
-        }
-    }));
-    match r {
-        Ok(s) => s as StatusCode3,
-        Err(p) => {
-            let what = panic_text(&*p).to_string();
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                // SAFETY: the closure's borrow ended with the unwind.
-                unsafe { (*inst).on_panic(func, &what) }
-            }));
-            Status3::Fatal as StatusCode3
-        }
-    }
-}
-
-/// `&[T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
-///
-/// # Safety
-/// If non-NULL, `p` points to `n` valid `T`s for `'a`.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { std::slice::from_raw_parts(p, n) })
-    }
-}
-
-/// `&mut [T]` from `(ptr, n)`; `None` if `n > 0` and `ptr` is NULL.
-///
-/// # Safety
-/// If non-NULL, `p` points to `n` writable `T`s for `'a`, not aliased.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
-    }
-}
-
-/// A C string, `None` if NULL.
-///
-/// # Safety
-/// If non-NULL, `p` is a NUL-terminated string valid for `'a`.
-unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a CStr> {
-    if p.is_null() {
-        None
-    } else {
-        // SAFETY: the host's contract.
-        Some(unsafe { CStr::from_ptr(p) })
-    }
-}
-
-/// An array of C strings; `None` if `n > 0` and the array is NULL.
-///
-/// # Safety
-/// As for [`slice`] and [`c_str`] for every element.
-unsafe fn c_strs<'a>(p: *const String3, n: usize) -> Option<Vec<Option<&'a CStr>>> {
-    // SAFETY: forwarded contract.
-    let s = unsafe { slice(p, n) }?;
-    // SAFETY: forwarded contract.
-    Some(s.iter().map(|&q| unsafe { c_str(q) }).collect())
-}
-
-fn sink(cb: Option<LogMessageCallback>, env: InstanceEnvironment) -> Option<Box<dyn Sink>> {
-    cb.map(|callback| Box::new(CSink { callback, env }) as Box<dyn Sink>)
+    unsafe { shared::with_instance::<Instance<M>>(c, func, body) }
 }
 
 // ------------------------------------------------------------------ shim bodies
@@ -251,7 +126,11 @@ pub unsafe fn instantiate_model_exchange<M: Model>(
     log_message: Option<LogMessageCallback>,
 ) -> Fmi3Instance {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let log = Logger3::new(sink(log_message, env), &["logStatusError"], logging_on != 0);
+        let sink = CSink {
+            callback: log_message,
+            env,
+        };
+        let log = Logger::new(sink, "?", logging_on != 0, Errors::Filtered);
         log.error(&format!(
             "fmi3InstantiateModelExchange: {} has no Model Exchange interface (Co-Simulation{})",
             M::MODEL_IDENTIFIER,
@@ -265,15 +144,32 @@ pub unsafe fn instantiate_model_exchange<M: Model>(
     std::ptr::null_mut()
 }
 
-fn boxed<M: Model>(inst: Option<Instance<M>>) -> Fmi3Instance {
-    match inst {
-        Some(inst) => Box::into_raw(Box::new(Handle {
-            magic: Handle::<M>::MAGIC,
-            inst,
-        }))
-        .cast::<c_void>(),
-        None => std::ptr::null_mut(),
-    }
+/// The common part of the two `fmi3Instantiate*`.
+///
+/// # Safety
+/// FMI 3.0 pointer contract.
+unsafe fn instantiate<M: Model>(
+    (instance_name, token, resource_path): (String3, String3, String3),
+    logging_on: Boolean3,
+    kind: Kind,
+    n_required_intermediate: usize,
+    sink: CSink,
+) -> Fmi3Instance {
+    catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: the host's contract.
+        let (name, token, res) =
+            unsafe { (c_str(instance_name), c_str(token), c_str(resource_path)) };
+        let args = InstantiateArgs {
+            instance_name: name.and_then(|s| s.to_str().ok()),
+            token: token.and_then(|s| s.to_str().ok()),
+            resource_path: res,
+            logging_on: logging_on != 0,
+            kind,
+            n_required_intermediate,
+        };
+        shared::into_handle(Instance::<M>::instantiate(args, sink))
+    }))
+    .unwrap_or(std::ptr::null_mut())
 }
 
 /// `fmi3InstantiateCoSimulation`.
@@ -295,23 +191,16 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
     log_message: Option<LogMessageCallback>,
     _intermediate_update: UnusedCallback,
 ) -> Fmi3Instance {
-    catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: the host's contract.
-        let (name, token, res) =
-            unsafe { (c_str(instance_name), c_str(token), c_str(resource_path)) };
-        let args = InstantiateArgs {
-            instance_name: name.and_then(|s| s.to_str().ok()),
-            token: token.and_then(|s| s.to_str().ok()),
-            resource_path: res,
-            logging_on: logging_on != 0,
-            kind: Kind::CoSimulation {
-                event_mode_used: event_mode_used != 0,
-            },
-            n_required_intermediate,
-        };
-        boxed(Instance::<M>::instantiate(args, sink(log_message, env)))
-    }))
-    .unwrap_or(std::ptr::null_mut())
+    let kind = Kind::CoSimulation {
+        event_mode_used: event_mode_used != 0,
+    };
+    let sink = CSink {
+        callback: log_message,
+        env,
+    };
+    let strings = (instance_name, token, resource_path);
+    // SAFETY: forwarded contract.
+    unsafe { instantiate::<M>(strings, logging_on, kind, n_required_intermediate, sink) }
 }
 
 /// `fmi3InstantiateScheduledExecution` (models with clocks only).
@@ -331,21 +220,14 @@ pub unsafe fn instantiate_scheduled_execution<M: Model>(
     _lock_preemption: UnusedCallback,
     _unlock_preemption: UnusedCallback,
 ) -> Fmi3Instance {
-    catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: the host's contract.
-        let (name, token, res) =
-            unsafe { (c_str(instance_name), c_str(token), c_str(resource_path)) };
-        let args = InstantiateArgs {
-            instance_name: name.and_then(|s| s.to_str().ok()),
-            token: token.and_then(|s| s.to_str().ok()),
-            resource_path: res,
-            logging_on: logging_on != 0,
-            kind: Kind::ScheduledExecution,
-            n_required_intermediate: 0,
-        };
-        boxed(Instance::<M>::instantiate(args, sink(log_message, env)))
-    }))
-    .unwrap_or(std::ptr::null_mut())
+    let sink = CSink {
+        callback: log_message,
+        env,
+    };
+    let strings = (instance_name, token, resource_path);
+    let kind = Kind::ScheduledExecution;
+    // SAFETY: forwarded contract.
+    unsafe { instantiate::<M>(strings, logging_on, kind, 0, sink) }
 }
 
 /// `fmi3FreeInstance`: NULL is a no-op; accepted in every state.
@@ -354,12 +236,7 @@ pub unsafe fn instantiate_scheduled_execution<M: Model>(
 /// `c` is NULL or a live instance of `M` (a double free cannot be detected in general).
 pub unsafe fn free_instance<M: Model>(c: Fmi3Instance) {
     // SAFETY: forwarded contract.
-    if let Some(h) = unsafe { handle::<M>(c) } {
-        h.magic = 0;
-        // SAFETY: `c` came from Box::into_raw in `boxed`.
-        let b = unsafe { Box::from_raw(c.cast::<Handle<M>>()) };
-        let _ = catch_unwind(AssertUnwindSafe(move || drop(b)));
-    }
+    unsafe { shared::free_instance::<Instance<M>>(c) }
 }
 
 /// A function this FMU does not serve: `fmi3Error` with the reason, in every state.
@@ -384,11 +261,8 @@ pub unsafe fn set_debug_logging<M: Model>(
     // SAFETY: forwarded contract.
     unsafe {
         with_instance::<M>(c, Func3::SetDebugLogging, |i| {
-            let cats = c_strs(categories, n);
-            let strs: Option<Vec<Option<&str>>> = cats
-                .as_ref()
-                .map(|v| v.iter().map(|s| s.and_then(|s| s.to_str().ok())).collect());
-            i.set_debug_logging(logging_on != 0, n, strs.as_deref())
+            let cats = utf8_strs(categories, n);
+            i.set_debug_logging(logging_on != 0, n, cats.as_deref())
         })
     }
 }
@@ -431,137 +305,46 @@ pub unsafe fn simple<M: Model>(c: Fmi3Instance, func: Func3) -> StatusCode3 {
     }
 }
 
-/// `fmi3GetFloat64`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn get_float64<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *mut f64,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::GetFloat64, |i| {
-            i.get_float64(slice(vr, nvr), nvr, slice_mut(values, n), n)
-        })
-    }
+/// The getters and setters of the types the FMU has, one per type:
+/// `(valueReferences, nValueReferences, values, nValues)` turned into slices.
+macro_rules! get_set {
+    ($($(#[$attr:meta])* $name:ident $func:ident $ptr:tt $slice:ident $t:ty;)*) => {$(
+        $(#[$attr])*
+        ///
+        /// # Safety
+        /// FMI 3.0 pointer contract.
+        pub unsafe fn $name<M: Model>(
+            c: Fmi3Instance,
+            vr: *const ValueReference3,
+            nvr: usize,
+            values: *$ptr $t,
+            n: usize,
+        ) -> StatusCode3 {
+            // SAFETY: forwarded contract.
+            unsafe {
+                with_instance::<M>(c, Func3::$func, |i| {
+                    i.$name(slice(vr, nvr), nvr, $slice(values, n), n)
+                })
+            }
+        }
+    )*};
 }
 
-/// `fmi3GetInt32`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn get_int32<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *mut i32,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::GetInt32, |i| {
-            i.get_int32(slice(vr, nvr), nvr, slice_mut(values, n), n)
-        })
-    }
-}
-
-/// `fmi3GetBoolean`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn get_boolean<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *mut Boolean3,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::GetBoolean, |i| {
-            i.get_boolean(slice(vr, nvr), nvr, slice_mut(values, n), n)
-        })
-    }
-}
-
-/// `fmi3GetString`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn get_string<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *mut String3,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::GetString, |i| {
-            i.get_string(slice(vr, nvr), nvr, slice_mut(values, n), n)
-        })
-    }
-}
-
-/// `fmi3SetFloat64`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn set_float64<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *const f64,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SetFloat64, |i| {
-            i.set_float64(slice(vr, nvr), nvr, slice(values, n), n)
-        })
-    }
-}
-
-/// `fmi3SetInt32`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn set_int32<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *const i32,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SetInt32, |i| {
-            i.set_int32(slice(vr, nvr), nvr, slice(values, n), n)
-        })
-    }
-}
-
-/// `fmi3SetBoolean`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn set_boolean<M: Model>(
-    c: Fmi3Instance,
-    vr: *const ValueReference3,
-    nvr: usize,
-    values: *const Boolean3,
-    n: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SetBoolean, |i| {
-            i.set_boolean(slice(vr, nvr), nvr, slice(values, n), n)
-        })
-    }
+get_set! {
+    /// `fmi3GetFloat64`.
+    get_float64 GetFloat64 mut slice_mut f64;
+    /// `fmi3GetInt32`.
+    get_int32 GetInt32 mut slice_mut i32;
+    /// `fmi3GetBoolean`.
+    get_boolean GetBoolean mut slice_mut Boolean3;
+    /// `fmi3GetString`.
+    get_string GetString mut slice_mut String3;
+    /// `fmi3SetFloat64`.
+    set_float64 SetFloat64 const slice f64;
+    /// `fmi3SetInt32`.
+    set_int32 SetInt32 const slice i32;
+    /// `fmi3SetBoolean`.
+    set_boolean SetBoolean const slice Boolean3;
 }
 
 /// `fmi3SetString`.
@@ -831,219 +614,33 @@ pub unsafe fn activate_model_partition<M: Model>(
     }
 }
 
-/// The FMU state behind `s`, checked for NULL, magic and owner.
-///
-/// # Safety
-/// `s` is NULL or an `fmi3FMUState` of model `M` not yet freed.
-unsafe fn state_handle<'a, M: Model>(
-    inst: &Instance<M>,
-    func: Func3,
-    s: FmuState3,
-) -> Result<&'a mut StateHandle<M>, Status3> {
-    if s.is_null() {
-        return Err(inst.fail(func, "FMUState is NULL"));
-    }
-    if !s.cast::<StateHandle<M>>().is_aligned() {
-        return Err(inst.fail(func, "FMUState is not an FMU state of this model"));
-    }
-    let p = s.cast::<StateHandle<M>>();
-    // SAFETY: per the contract `p` is a live StateHandle<M>; magic first (repr(C)).
-    unsafe {
-        if std::ptr::addr_of!((*p).magic).read() != StateHandle::<M>::MAGIC {
-            return Err(inst.fail(
-                func,
-                "FMUState is not an FMU state of this model (or was freed)",
-            ));
+/// The FMU-state functions, each the shared body ([`crate::shared::abi`]) for FMI 3.0.
+macro_rules! fmu_state {
+    ($($(#[$doc:meta])* $name:ident $func:ident ($($arg:ident: $t:ty),*);)*) => {$(
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// FMI 3.0 pointer contract.
+        pub unsafe fn $name<M: Model>(c: Fmi3Instance, $($arg: $t),*) -> StatusCode3 {
+            // SAFETY: forwarded contract.
+            unsafe { shared::$name::<Instance<M>>(c, Func3::$func, $($arg),*) }
         }
-        let h = &mut *p;
-        if h.owner != inst.id {
-            return Err(inst.fail(func, "FMUState was created by another instance"));
-        }
-        Ok(h)
-    }
+    )*};
 }
 
-fn new_state<M: Model>(inst: &Instance<M>, snap: Snapshot<M>) -> FmuState3 {
-    Box::into_raw(Box::new(StateHandle {
-        magic: StateHandle::<M>::MAGIC,
-        owner: inst.id,
-        snap,
-    }))
-    .cast::<c_void>()
-}
-
-/// `fmi3GetFMUState`: a new state if `*state` is NULL, else `*state` is overwritten.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn get_fmu_state<M: Model>(c: Fmi3Instance, state: *mut FmuState3) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::GetFMUState, |i| {
-            let f = Func3::GetFMUState;
-            let Some(out) = state.as_mut() else {
-                return i.null(f, "the FMUState* argument");
-            };
-            if out.is_null() {
-                *out = new_state(i, i.snapshot());
-            } else {
-                match state_handle::<M>(i, f, *out) {
-                    Ok(h) => h.snap = i.snapshot(),
-                    Err(s) => return s,
-                }
-            }
-            Status3::Ok
-        })
-    }
-}
-
-/// `fmi3SetFMUState`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn set_fmu_state<M: Model>(c: Fmi3Instance, state: FmuState3) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SetFMUState, |i| {
-            match state_handle::<M>(i, Func3::SetFMUState, state) {
-                Ok(h) => {
-                    let snap = h.snap.clone();
-                    i.restore(&snap);
-                    Status3::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// `fmi3FreeFMUState`: `*state` NULL is a no-op; sets `*state` to NULL.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn free_fmu_state<M: Model>(c: Fmi3Instance, state: *mut FmuState3) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::FreeFMUState, |i| {
-            let f = Func3::FreeFMUState;
-            let Some(slot) = state.as_mut() else {
-                return i.null(f, "the FMUState* argument");
-            };
-            if slot.is_null() {
-                return Status3::Ok;
-            }
-            match state_handle::<M>(i, f, *slot) {
-                Ok(h) => {
-                    h.magic = 0;
-                    drop(Box::from_raw((*slot).cast::<StateHandle<M>>()));
-                    *slot = std::ptr::null_mut();
-                    Status3::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// `fmi3SerializedFMUStateSize`.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn serialized_fmu_state_size<M: Model>(
-    c: Fmi3Instance,
-    state: FmuState3,
-    size: *mut usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SerializedFMUStateSize, |i| {
-            let f = Func3::SerializedFMUStateSize;
-            let Some(size) = size.as_mut() else {
-                return i.null(f, "size");
-            };
-            match state_handle::<M>(i, f, state) {
-                Ok(h) => {
-                    *size = i.serialize(&h.snap).len();
-                    Status3::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// `fmi3SerializeFMUState`: `size` must be exactly the serialized size.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn serialize_fmu_state<M: Model>(
-    c: Fmi3Instance,
-    state: FmuState3,
-    out: *mut u8,
-    size: usize,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::SerializeFMUState, |i| {
-            let f = Func3::SerializeFMUState;
-            let h = match state_handle::<M>(i, f, state) {
-                Ok(h) => h,
-                Err(s) => return s,
-            };
-            let bytes = i.serialize(&h.snap);
-            if size != bytes.len() {
-                return i.fail(
-                    f,
-                    &format!(
-                        "size = {size}, but the serialized state has {} bytes (fmi3SerializedFMUStateSize)",
-                        bytes.len()
-                    ),
-                );
-            }
-            let Some(dst) = slice_mut(out, size) else {
-                return i.null(f, "serializedState[]");
-            };
-            dst.copy_from_slice(&bytes);
-            Status3::Ok
-        })
-    }
-}
-
-/// `fmi3DeserializeFMUState`: a corrupted blob is refused and nothing changes.
-///
-/// # Safety
-/// FMI 3.0 pointer contract.
-pub unsafe fn deserialize_fmu_state<M: Model>(
-    c: Fmi3Instance,
-    bytes: *const u8,
-    size: usize,
-    state: *mut FmuState3,
-) -> StatusCode3 {
-    // SAFETY: forwarded contract.
-    unsafe {
-        with_instance::<M>(c, Func3::DeserializeFMUState, |i| {
-            let f = Func3::DeserializeFMUState;
-            let Some(out) = state.as_mut() else {
-                return i.null(f, "the FMUState* argument");
-            };
-            let Some(b) = slice(bytes, size) else {
-                return i.null(f, "serializedState[]");
-            };
-            let snap = match i.deserialize(b) {
-                Ok(s) => s,
-                Err(e) => return i.fail(f, &e),
-            };
-            if out.is_null() {
-                *out = new_state(i, snap);
-            } else {
-                match state_handle::<M>(i, f, *out) {
-                    Ok(h) => h.snap = snap,
-                    Err(s) => return s,
-                }
-            }
-            Status3::Ok
-        })
-    }
+fmu_state! {
+    /// `fmi3GetFMUState`: a new state if `*state` is NULL, else `*state` is overwritten.
+    get_fmu_state GetFMUState (state: *mut FmuState3);
+    /// `fmi3SetFMUState`.
+    set_fmu_state SetFMUState (state: FmuState3);
+    /// `fmi3FreeFMUState`: `*state` NULL is a no-op; sets `*state` to NULL.
+    free_fmu_state FreeFMUState (state: *mut FmuState3);
+    /// `fmi3SerializedFMUStateSize`.
+    serialized_fmu_state_size SerializedFMUStateSize (state: FmuState3, size: *mut usize);
+    /// `fmi3SerializeFMUState`: `size` must be exactly the serialized size.
+    serialize_fmu_state SerializeFMUState (state: FmuState3, out: *mut u8, size: usize);
+    /// `fmi3DeserializeFMUState`: a corrupted blob is refused and nothing changes.
+    deserialize_fmu_state DeserializeFMUState (bytes: *const u8, size: usize, state: *mut FmuState3);
 }
 
 /// Export the whole FMI 3.0 API (Co-Simulation and, for models with clocks, Scheduled

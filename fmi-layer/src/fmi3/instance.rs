@@ -1,27 +1,32 @@
-//! One FMI 3.0 instance: the safe, generic heart of the FMI 3.0 layer.
+//! One FMI 3.0 instance: what FMI 3.0 adds to the version-neutral [`Core`] (its
+//! interfaces, clocks, the variable list with arrays and types, the state of its state
+//! machine and the status codes).
 //!
 //! The C shims in [`super::abi`] turn raw arguments into slices and options (`None` = a
-//! NULL pointer where data was required), check the allowed-state mask
-//! ([`Instance::check`]) and call one method here. Nothing in this module is `unsafe`, and
-//! it does not import the ABI module (the logger's C callback is behind
-//! [`super::logger::Sink`]).
+//! NULL pointer where data was required); the shared boundary ([`crate::shared::abi`])
+//! checks the allowed-state mask and calls one method here. Nothing in this module is
+//! `unsafe`, and it does not import the ABI module (the logger's C callback is behind
+//! `crate::logger::Sink`).
 //!
 //! Value references are FMI 3.0 ones ([`super::variables`]); each maps to the model's
 //! FMI 2.0-style value references of its elements, which is how the version-neutral
 //! [`Model`] is called.
 
-use std::ffi::{CStr, CString};
+use std::ffi::CStr;
 use std::path::PathBuf;
 
 use crate::FmiState;
 use crate::bytes::{Reader, put_f64, put_u8, put_u32};
 use crate::description::Variability;
 use crate::envelope::{self, LayerState};
-use crate::model::{Log, Model};
-
-use super::logger::{
-    LOG_ALL, LOG_STATUS_ERROR, LOG_STATUS_FATAL, LOG_STATUS_WARNING, Logger3, Sink,
+use crate::logger::{
+    Errors, LOG_ALL, LOG_STATUS_ERROR, LOG_STATUS_FATAL, LOG_STATUS_WARNING, Logger, Sink,
 };
+use crate::model::{Log, Model};
+use crate::shared::instance::{Core, StepError, check_experiment};
+use crate::shared::settable_mask;
+use crate::shared::values::{self, Element, Rules};
+
 use super::state::{Func3, State3, Status3};
 use super::variables::{Causality3, Fmi3Description, Type3, Variable};
 
@@ -148,31 +153,52 @@ pub(crate) struct DiscreteUpdate {
     pub next_event_time: f64,
 }
 
+/// What the setters know about one FMI 3.0 variable.
+#[derive(Debug, Clone)]
+struct Slot3 {
+    /// The states ([`State3::bit`]) in which it may be set ([`set_refusal`]).
+    settable: u16,
+    /// Its elements, row-major: the model's value references and keys.
+    elements: Box<[Element]>,
+}
+
 /// One instance.
 pub(crate) struct Instance<M: Model> {
-    /// Unique in the process; tags the FMU states this instance creates.
-    pub(crate) id: u64,
-    model: M,
-    fresh: M,
+    core: Core<M>,
     layer: Layer3,
-    log: Logger3,
     vars: Fmi3Description,
+    /// Per variable (by value reference), what the setters need.
+    slots: Vec<Slot3>,
     kind: Kind,
-    /// Backing store of the strings last returned by `fmi3GetString`.
-    strings_out: Vec<CString>,
-    /// Scratch space for the element value references of one setter call.
-    scratch: Vec<u32>,
+    /// Scratch space for the elements of one setter call, and their value references.
+    scratch: Vec<Element>,
+    scratch_vrs: Vec<u32>,
 }
 
-fn next_id() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(1);
-    NEXT.fetch_add(1, Ordering::Relaxed)
-}
-
-/// A C string from arbitrary text (interior NULs become `?`).
-pub(crate) fn c_string(s: &str) -> CString {
-    CString::new(s.replace('\0', "?")).unwrap_or_default()
+/// The setters' table of `vars`: settable states and element keys.
+fn slots<M: Model>(model: &M, vars: &Fmi3Description) -> Vec<Slot3> {
+    vars.variables
+        .iter()
+        .map(|v| Slot3 {
+            settable: settable_mask(|s| set_refusal(v, s)),
+            elements: v
+                .elements
+                .iter()
+                .map(|&vr| match v.ty {
+                    Type3::Float64 => Element {
+                        vr,
+                        key: model.real_key(vr),
+                        whole_call: model.real_in_check_reals(vr),
+                    },
+                    _ => Element {
+                        vr,
+                        key: vr,
+                        whole_call: false,
+                    },
+                })
+                .collect(),
+        })
+        .collect()
 }
 
 fn fresh_layer<M: Model>(m: &M, clocks: usize) -> Layer3 {
@@ -221,14 +247,14 @@ impl<M: Model> Instance<M> {
     /// `fmi3Instantiate*`; `None` (NULL to the host) with the reason logged.
     pub(crate) fn instantiate(
         args: InstantiateArgs<'_>,
-        sink: Option<Box<dyn Sink>>,
+        sink: impl Sink + 'static,
     ) -> Option<Self> {
         let f = match args.kind {
             Kind::ScheduledExecution => "fmi3InstantiateScheduledExecution",
             Kind::CoSimulation { .. } => "fmi3InstantiateCoSimulation",
         };
-        let names: Vec<&str> = STANDARD_LOG_CATEGORIES_3.iter().map(|c| c.0).collect();
-        let mut log = Logger3::new(sink, &names, args.logging_on);
+        let shown = args.instance_name.unwrap_or("?");
+        let mut log = Logger::new(sink, shown, args.logging_on, Errors::Filtered);
         let Some(name) = args.instance_name else {
             log.error(&format!("{f}: instanceName is NULL or not UTF-8"));
             return None;
@@ -330,16 +356,15 @@ impl<M: Model> Instance<M> {
             log.add_category(cat, args.logging_on);
         }
         let layer = fresh_layer(&model, M::CLOCKS.len());
+        let slots = slots(&model, &vars);
         Some(Instance {
-            id: next_id(),
-            fresh: model.clone(),
-            model,
+            core: Core::new(model, log),
             layer,
-            log,
             vars,
+            slots,
             kind: args.kind,
-            strings_out: Vec::new(),
             scratch: Vec::new(),
+            scratch_vrs: Vec::new(),
         })
     }
 
@@ -356,21 +381,11 @@ impl<M: Model> Instance<M> {
         self.layer.state = s;
     }
 
+    /// Log an error of `func` and return `fmi3Error`.
     #[cold]
     pub(crate) fn fail(&self, func: Func3, message: &str) -> Status3 {
-        self.log.error(&format!("{func}: {message}"));
+        self.core.log_error(&func, message);
         Status3::Error
-    }
-
-    /// The allowed-state check every shim runs first (and the refusal of functions the
-    /// FMU never serves).
-    #[inline]
-    pub(crate) fn check(&self, func: Func3) -> Result<(), Status3> {
-        if func.allowed_in(self.layer.state) {
-            Ok(())
-        } else {
-            Err(self.wrong_state(func))
-        }
     }
 
     #[cold]
@@ -387,14 +402,6 @@ impl<M: Model> Instance<M> {
                 func.allowed_states()
             ),
         )
-    }
-
-    #[cold]
-    pub(crate) fn on_panic(&mut self, func: Func3, what: &str) {
-        self.set_state(State3::Fatal);
-        self.log.fatal(&format!(
-            "{func}: internal error (panic: {what}); the instance is in state Fatal and can only be freed"
-        ));
     }
 
     #[cold]
@@ -422,17 +429,9 @@ impl<M: Model> Instance<M> {
         n: usize,
         categories: Option<&[Option<&str>]>,
     ) -> Status3 {
-        let f = Func3::SetDebugLogging;
-        if n == 0 {
-            self.log.set_all(on);
-            return Status3::Ok;
-        }
-        let Some(cats) = categories else {
-            return self.null(f, &format!("categories[] (nCategories = {n})"));
-        };
-        match self.log.set_listed(cats, on) {
+        match self.core.set_debug_logging(on, n, categories) {
             Ok(()) => Status3::Ok,
-            Err(e) => self.fail(f, &e),
+            Err(e) => self.fail(Func3::SetDebugLogging, &e),
         }
     }
 
@@ -443,37 +442,24 @@ impl<M: Model> Instance<M> {
         stop_time: Option<f64>,
     ) -> Status3 {
         let f = Func3::EnterInitializationMode;
-        if !start_time.is_finite() {
-            return self.fail(f, &format!("startTime = {start_time} is not finite"));
+        if let Err(e) = check_experiment(start_time, stop_time) {
+            return self.fail(f, &e);
         }
-        if let Some(stop) = stop_time
-            && !(stop.is_finite() && stop >= start_time)
-        {
-            return self.fail(
-                f,
-                &format!("stopTime = {stop} must be finite and >= startTime = {start_time}"),
-            );
-        }
-        let backup = self.model.clone();
-        match self.model.enter_initialization(start_time, stop_time) {
+        match self.core.enter_initialization(start_time, stop_time) {
             Ok(()) => {
                 self.layer.start_time = start_time;
                 self.layer.stop_time = stop_time;
                 self.set_state(State3::InitializationMode);
                 Status3::Ok
             }
-            Err(e) => {
-                self.model = backup;
-                self.fail(f, &e)
-            }
+            Err(e) => self.fail(f, &e),
         }
     }
 
     /// `fmi3ExitInitializationMode`: to event mode (Co-Simulation with events), step mode
     /// (Co-Simulation) or clock-activation mode (Scheduled Execution).
     pub(crate) fn exit_initialization_mode(&mut self) -> Status3 {
-        let backup = self.model.clone();
-        match self.model.exit_initialization(&self.log) {
+        match self.core.exit_initialization() {
             Ok(()) => {
                 self.set_state(match self.kind {
                     Kind::CoSimulation {
@@ -488,10 +474,7 @@ impl<M: Model> Instance<M> {
                 }
                 Status3::Ok
             }
-            Err(e) => {
-                self.model = backup;
-                self.fail(Func3::ExitInitializationMode, &e)
-            }
+            Err(e) => self.fail(Func3::ExitInitializationMode, &e),
         }
     }
 
@@ -535,9 +518,8 @@ impl<M: Model> Instance<M> {
 
     /// `fmi3Reset`: as freshly instantiated.
     pub(crate) fn reset(&mut self) -> Status3 {
-        self.model = self.fresh.clone();
-        self.layer = fresh_layer(&self.fresh, M::CLOCKS.len());
-        self.strings_out.clear();
+        self.core.reset();
+        self.layer = fresh_layer(&self.core.fresh, M::CLOCKS.len());
         Status3::Ok
     }
 
@@ -660,11 +642,11 @@ impl<M: Model> Instance<M> {
         for &r in vr {
             let v = &self.vars.variables[r as usize];
             if v.causality == Causality3::Independent {
-                out[k] = time(self.model.time());
+                out[k] = time(self.core.model.time());
                 k += 1;
             }
             for &e in &v.elements {
-                out[k] = read(&self.model, e);
+                out[k] = read(&self.core.model, e);
                 k += 1;
             }
         }
@@ -748,23 +730,20 @@ impl<M: Model> Instance<M> {
         let Some(out) = out else {
             return Status3::Error;
         };
-        self.strings_out = vr
-            .iter()
-            .flat_map(|&r| self.vars.variables[r as usize].elements.iter())
-            .map(|&e| c_string(self.model.get_string(e)))
-            .collect();
-        for (o, s) in out.iter_mut().zip(&self.strings_out) {
-            *o = s.as_ptr();
-        }
+        let vars = &self.vars.variables;
+        let elements = vr.iter().flat_map(|&r| vars[r as usize].elements.iter());
+        self.core.hand_out_strings(elements.copied(), out);
         Status3::Ok
     }
 
-    /// The two-phase setter: every element is checked (settable now, finite for Float64,
-    /// the model's per-value check, then the model's whole-call check) before any is
-    /// applied, so a refused call leaves the instance untouched.
+    /// The two-phase setter ([`Rules::set`]) after the value references are resolved
+    /// (known, of this type, `nValues` their number of values, settable now): every
+    /// element is checked (finite for Float64, the model's per-value check, then the
+    /// model's whole-call check) before any is applied, so a refused call leaves the
+    /// instance untouched.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn set_values<T: Copy + std::fmt::Debug>(
+    fn set_values<T: Copy + std::fmt::Debug, L, C, B, A>(
         &mut self,
         func: Func3,
         ty: Type3,
@@ -772,11 +751,14 @@ impl<M: Model> Instance<M> {
         nvr: usize,
         values: Option<&[T]>,
         n_values: usize,
-        layer_check: impl Fn(T) -> Option<&'static str>,
-        model_check: impl Fn(&M, u32, T) -> Result<(), String>,
-        batch_check: impl Fn(&M, &[u32], &[T]) -> Result<(), String>,
-        apply: impl Fn(&mut M, u32, T),
-    ) -> Status3 {
+        rules: Rules<L, C, B, A>,
+    ) -> Status3
+    where
+        L: Fn(T) -> Option<&'static str>,
+        C: Fn(&M, u32, u32, T) -> Result<(), String>,
+        B: Fn(&M, &[u32], &[T]) -> Result<(), String>,
+        A: Fn(&mut M, u32, u32, T),
+    {
         let vr = match self.counted(func, ty, vr, nvr, n_values, values.is_some()) {
             Ok(v) => v,
             Err(s) => return s,
@@ -786,55 +768,34 @@ impl<M: Model> Instance<M> {
         };
         let state = self.layer.state;
         let mut elements = std::mem::take(&mut self.scratch);
+        let mut vrs = std::mem::take(&mut self.scratch_vrs);
         elements.clear();
+        vrs.clear();
         let mut refusal = None;
-        'check: for &r in vr {
-            let v = &self.vars.variables[r as usize];
-            if let Some(why) = set_refusal(v, state) {
-                refusal = Some(format!(
-                    "variable '{}' (vr {r}) {why} (state {state}); nothing was set",
-                    v.name
-                ));
+        for &r in vr {
+            let slot = &self.slots[r as usize];
+            if slot.settable & state.bit() == 0 {
+                let v = &self.vars.variables[r as usize];
+                let why = set_refusal(v, state).unwrap_or("cannot be set in this state");
+                refusal = Some(values::not_settable(&v.name, r, why, &state));
                 break;
             }
-            for (i, &e) in v.elements.iter().enumerate() {
-                let x = values[elements.len()];
-                let what = if v.is_array() {
-                    format!("element {} of '{}' (vr {r})", i + 1, v.name)
-                } else {
-                    format!("variable '{}' (vr {r})", v.name)
-                };
-                if let Some(why) = layer_check(x) {
-                    refusal = Some(format!(
-                        "value {x:?} for {what} refused: {why}; nothing was set"
-                    ));
-                    break 'check;
-                }
-                if let Err(why) = model_check(&self.model, e, x) {
-                    refusal = Some(format!(
-                        "value {x:?} for {what} refused: {why}; nothing was set"
-                    ));
-                    break 'check;
-                }
-                elements.push(e);
-            }
+            elements.extend_from_slice(&slot.elements);
+            vrs.extend(slot.elements.iter().map(|e| e.vr));
         }
+        let vars = &self.vars;
+        let what = |_: &M, k: usize| element_name(vars, vr, k);
         if refusal.is_none()
-            && let Err(e) = batch_check(&self.model, &elements, &values[..elements.len()])
+            && let Err(e) = rules.set(&mut self.core.model, &elements, &vrs, values, what)
         {
-            refusal = Some(format!("values refused: {e}; nothing was set"));
+            refusal = Some(e);
         }
-        let status = match refusal {
-            Some(why) => self.fail(func, &why),
-            None => {
-                for (&e, &x) in elements.iter().zip(values) {
-                    apply(&mut self.model, e, x);
-                }
-                Status3::Ok
-            }
-        };
         self.scratch = elements;
-        status
+        self.scratch_vrs = vrs;
+        match refusal {
+            Some(why) => self.fail(func, &why),
+            None => Status3::Ok,
+        }
     }
 
     /// `fmi3SetFloat64`: non-finite values are refused.
@@ -846,18 +807,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[f64]>,
         n: usize,
     ) -> Status3 {
-        self.set_values(
-            Func3::SetFloat64,
-            Type3::Float64,
-            vr,
-            nvr,
-            values,
-            n,
-            |v: f64| (!v.is_finite()).then_some("not finite"),
-            M::check_real,
-            M::check_reals,
-            M::set_real,
-        )
+        let rules = Rules {
+            layer: |v: f64| (!v.is_finite()).then_some("not finite"),
+            model: M::check_real_at,
+            batch: M::check_reals,
+            apply: M::set_real_at,
+        };
+        self.set_values(Func3::SetFloat64, Type3::Float64, vr, nvr, values, n, rules)
     }
 
     /// `fmi3SetInt32`.
@@ -868,18 +824,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[i32]>,
         n: usize,
     ) -> Status3 {
-        self.set_values(
-            Func3::SetInt32,
-            Type3::Int32,
-            vr,
-            nvr,
-            values,
-            n,
-            |_| None,
-            M::check_integer,
-            |_, _, _| Ok(()),
-            M::set_integer,
-        )
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v| m.check_integer(r, v),
+            batch: |_: &M, _: &[u32], _: &[i32]| Ok(()),
+            apply: |m: &mut M, _, r, v| m.set_integer(r, v),
+        };
+        self.set_values(Func3::SetInt32, Type3::Int32, vr, nvr, values, n, rules)
     }
 
     /// `fmi3SetBoolean` (any non-zero byte is true).
@@ -890,18 +841,13 @@ impl<M: Model> Instance<M> {
         values: Option<&[u8]>,
         n: usize,
     ) -> Status3 {
-        self.set_values(
-            Func3::SetBoolean,
-            Type3::Boolean,
-            vr,
-            nvr,
-            values,
-            n,
-            |_| None,
-            |m, r, v| m.check_boolean(r, v != 0),
-            |_, _, _| Ok(()),
-            |m, r, v| m.set_boolean(r, v != 0),
-        )
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v: u8| m.check_boolean(r, v != 0),
+            batch: |_: &M, _: &[u32], _: &[u8]| Ok(()),
+            apply: |m: &mut M, _, r, v: u8| m.set_boolean(r, v != 0),
+        };
+        self.set_values(Func3::SetBoolean, Type3::Boolean, vr, nvr, values, n, rules)
     }
 
     /// `fmi3SetString`: an element `None` is a NULL or non-UTF-8 string (refused).
@@ -916,26 +862,17 @@ impl<M: Model> Instance<M> {
         let Some(values) = values else {
             return self.null(f, &format!("values[] (nValues = {n})"));
         };
-        let mut strs: Vec<&str> = Vec::with_capacity(values.len());
-        for (i, v) in values.iter().enumerate() {
-            match v.map(|c| c.to_str()) {
-                Some(Ok(s)) => strs.push(s),
-                Some(Err(_)) => return self.fail(f, &format!("values[{i}] is not UTF-8")),
-                None => return self.fail(f, &format!("values[{i}] is NULL")),
-            }
-        }
-        self.set_values(
-            f,
-            Type3::String,
-            vr,
-            nvr,
-            Some(&strs),
-            n,
-            |_| None,
-            M::check_string,
-            |_, _, _| Ok(()),
-            M::set_string,
-        )
+        let strs = match values::utf8(values, "values") {
+            Ok(s) => s,
+            Err(e) => return self.fail(f, &e),
+        };
+        let rules = Rules {
+            layer: |_| None,
+            model: |m: &M, _, r, v: &str| m.check_string(r, v),
+            batch: |_: &M, _: &[u32], _: &[&str]| Ok(()),
+            apply: |m: &mut M, _, r, v: &str| m.set_string(r, v),
+        };
+        self.set_values(f, Type3::String, vr, nvr, Some(&strs), n, rules)
     }
 
     // ---------------------------------------------------------------- clocks
@@ -1052,7 +989,7 @@ impl<M: Model> Instance<M> {
             .as_ref()
             .expect("a clock");
         let p = &self.vars.variables[c.interval_parameter];
-        self.model.get_real(p.elements[0])
+        self.core.model.get_real(p.elements[0])
     }
 
     /// `fmi3GetIntervalDecimal`: the interval (the value of the clock's interval parameter);
@@ -1191,12 +1128,13 @@ impl<M: Model> Instance<M> {
     /// once, at the current time.
     pub(crate) fn update_discrete_states(&mut self) -> Result<DiscreteUpdate, Status3> {
         let f = Func3::UpdateDiscreteStates;
-        let t = self.model.time();
+        let t = self.core.model.time();
         for id in 0..self.layer.clocks.len() {
             if !self.layer.clocks[id].active {
                 continue;
             }
-            if let Err(e) = self.model.activate_clock(id as u32, t, &self.log) {
+            let core = &mut self.core;
+            if let Err(e) = core.model.activate_clock(id as u32, t, &core.log) {
                 let name = self.clock_name(id).to_string();
                 return Err(
                     self.model_failed(f, &format!("tick of clock '{name}' at t = {t} failed: {e}"))
@@ -1207,7 +1145,7 @@ impl<M: Model> Instance<M> {
             c.ticked = true;
         }
         let next = (0..self.layer.clocks.len() as u32)
-            .filter_map(|id| self.model.next_clock_tick(id))
+            .filter_map(|id| self.core.model.next_clock_tick(id))
             .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
         Ok(DiscreteUpdate {
             next_event_time_defined: next.is_some(),
@@ -1220,23 +1158,12 @@ impl<M: Model> Instance<M> {
     /// never returns early and never asks to terminate.
     #[inline]
     pub(crate) fn do_step(&mut self, t: f64, h: f64) -> (Status3, f64) {
-        if !(t.is_finite() && h.is_finite() && h > 0.0) {
-            let s = self.fail(
-                Func3::DoStep,
-                &format!(
-                    "currentCommunicationPoint = {t} must be finite and communicationStepSize = {h} finite and > 0"
-                ),
-            );
-            return (s, self.model.time());
-        }
-        match self.model.do_step(t, h, &self.log) {
-            Ok(()) => (Status3::Ok, self.model.time()),
-            Err(e) => {
-                let s =
-                    self.model_failed(Func3::DoStep, &format!("step [{t}, {t} + {h}) failed: {e}"));
-                (s, self.model.time())
-            }
-        }
+        let s = match self.core.step(t, h) {
+            Ok(()) => Status3::Ok,
+            Err(StepError::Refused(why)) => self.fail(Func3::DoStep, &why),
+            Err(StepError::Failed(why)) => self.model_failed(Func3::DoStep, &why),
+        };
+        (s, self.core.model.time())
     }
 
     /// `fmi3ActivateModelPartition` (Scheduled Execution): one tick of the clock.
@@ -1249,7 +1176,8 @@ impl<M: Model> Instance<M> {
         if !time.is_finite() {
             return self.fail(f, &format!("activationTime = {time} is not finite"));
         }
-        match self.model.activate_clock(id as u32, time, &self.log) {
+        let core = &mut self.core;
+        match core.model.activate_clock(id as u32, time, &core.log) {
             Ok(()) => Status3::Ok,
             Err(e) => {
                 let name = self.clock_name(id).to_string();
@@ -1263,25 +1191,11 @@ impl<M: Model> Instance<M> {
 
     // ---------------------------------------------------------------- FMU state
 
-    /// `fmi3GetFMUState`: a copy of the model and the layer state.
-    pub(crate) fn snapshot(&self) -> Snapshot<M> {
-        Snapshot {
-            model: self.model.clone(),
-            layer: self.layer.clone(),
-        }
-    }
-
-    /// `fmi3SetFMUState`.
-    pub(crate) fn restore(&mut self, s: &Snapshot<M>) {
-        self.model = s.model.clone();
-        self.layer = s.layer.clone();
-    }
-
     /// The serialized form of `s`: the shared envelope ([`crate::envelope`]) with the
     /// instantiation token in its GUID field, the FMI 2.0-level state there, and a payload
     /// of the FMI 3.0 layer fields ([`LAYER3_MAGIC`], state, interface, clocks) followed by
     /// the model's own serialization.
-    pub(crate) fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
+    fn serialize_snapshot(&self, s: &Snapshot<M>) -> Vec<u8> {
         let mut payload = Vec::new();
         payload.extend_from_slice(&LAYER3_MAGIC);
         put_u8(&mut payload, s.layer.state.code());
@@ -1303,7 +1217,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Parse a serialized state; nothing is modified.
-    pub(crate) fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
+    fn deserialize_snapshot(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
         let (outer, payload) = envelope::decode(bytes, &self.vars.instantiation_token)?;
         let mut r = Reader::new(payload);
         if r.take(4, "FMI 3.0 layer magic")? != LAYER3_MAGIC {
@@ -1363,6 +1277,7 @@ impl<M: Model> Instance<M> {
         }
         let rest = &payload[r.position()..];
         let model = self
+            .core
             .model
             .deserialize(rest)
             .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
@@ -1391,5 +1306,89 @@ fn coarse(s: State3) -> FmiState {
         }
         State3::Terminated => FmiState::Terminated,
         State3::Error | State3::Fatal => FmiState::Error,
+    }
+}
+
+/// How a refusal names value `k` of a setter call of the FMI 3.0 value references `vr`:
+/// the variable, or the element of an array.
+#[cold]
+fn element_name(vars: &Fmi3Description, vr: &[u32], k: usize) -> String {
+    let mut first = 0;
+    for &r in vr {
+        let v = &vars.variables[r as usize];
+        if k < first + v.len() {
+            return if v.is_array() {
+                format!("element {} of '{}' (vr {r})", k - first + 1, v.name)
+            } else {
+                format!("variable '{}' (vr {r})", v.name)
+            };
+        }
+        first += v.len();
+    }
+    format!("value #{k}")
+}
+
+impl<M: Model> crate::shared::abi::Abi for Instance<M> {
+    type Model = M;
+    type Func = Func3;
+    type Status = Status3;
+    type Snapshot = Snapshot<M>;
+    const SALTS: (u64, u64) = (0x3f31_a9ce, 0x3f57_e000);
+    const FMU_STATE: &'static str = "FMUState";
+    const SIZE_FUNCTION: &'static str = "fmi3SerializedFMUStateSize";
+    const OK: Status3 = Status3::Ok;
+    const ERROR: Status3 = Status3::Error;
+    const FATAL: Status3 = Status3::Fatal;
+
+    #[inline]
+    fn code(status: Status3) -> std::ffi::c_int {
+        status as std::ffi::c_int
+    }
+
+    fn id(&self) -> u64 {
+        self.core.id
+    }
+
+    /// The allowed-state check every shim runs first (and the refusal of functions the
+    /// FMU never serves).
+    #[inline]
+    fn check(&self, func: Func3) -> Result<(), Status3> {
+        if func.allowed_in(self.layer.state) {
+            Ok(())
+        } else {
+            Err(self.wrong_state(func))
+        }
+    }
+
+    #[cold]
+    fn on_panic(&mut self, func: Func3, what: &str) {
+        self.set_state(State3::Fatal);
+        self.core.log_panic(&func, what);
+    }
+
+    fn fail(&self, func: Func3, message: &str) -> Status3 {
+        Instance::fail(self, func, message)
+    }
+
+    /// `fmi3GetFMUState`: a copy of the model and the layer state.
+    fn snapshot(&self) -> Snapshot<M> {
+        Snapshot {
+            model: self.core.model.clone(),
+            layer: self.layer.clone(),
+        }
+    }
+
+    /// `fmi3SetFMUState`.
+    fn restore(&mut self, s: &Snapshot<M>) {
+        self.core.model = s.model.clone();
+        self.layer = s.layer.clone();
+    }
+
+    fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
+        self.serialize_snapshot(s)
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
+        self.deserialize_snapshot(bytes)
     }
 }

@@ -9,8 +9,9 @@
 //! - [`Capabilities3`]: the interface attributes `modelDescription.xml` must declare for
 //!   what this layer implements.
 //!
-//! Module dependencies run one way: `abi` -> `instance` -> `logger`, `state`,
-//! `variables` (the logger reaches the host's callback through a trait the ABI implements).
+//! Module dependencies run one way: `abi` -> `instance` -> `state`, `variables`, and all
+//! of them to the version-neutral core (`crate::shared`) and the crate's top level (the
+//! logger reaches the host's callback through a trait the ABI implements).
 //!
 //! # Timing
 //!
@@ -49,7 +50,6 @@
 
 pub mod abi;
 mod instance;
-mod logger;
 pub mod state;
 pub mod variables;
 

@@ -309,16 +309,23 @@ impl Func3 {
 
     /// Human-readable list of the states in which the function is allowed.
     pub fn allowed_states(self) -> String {
-        let names: Vec<&str> = State3::ALL
-            .iter()
-            .filter(|s| self.allowed_in(**s))
-            .map(|s| s.name())
-            .collect();
-        if names.is_empty() {
-            "none".to_string()
-        } else {
-            names.join(", ")
-        }
+        crate::shared::allowed_states(self)
+    }
+}
+
+impl crate::shared::States for State3 {
+    const ALL: &'static [Self] = &State3::ALL;
+    #[inline]
+    fn bit(self) -> u16 {
+        State3::bit(self)
+    }
+}
+
+impl crate::shared::Funcs for Func3 {
+    type State = State3;
+    #[inline]
+    fn mask(self) -> u16 {
+        Func3::mask(self)
     }
 }
 
