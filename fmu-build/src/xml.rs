@@ -84,14 +84,7 @@ pub fn validate(md: &ModelDescription) -> Result<(), String> {
             max,
         } = &v.kind
         {
-            if let Some(u) = unit
-                && !units.contains(u.as_str())
-            {
-                return Err(format!(
-                    "variable {:?}: unit {u:?} is not declared in UnitDefinitions",
-                    v.name
-                ));
-            }
+            validate_unit(&v.name, unit.as_ref(), &units)?;
             for (what, x) in [("start", start), ("min", min), ("max", max)] {
                 if let Some(x) = x {
                     format_real(*x).map_err(|e| format!("variable {:?}: {what}: {e}", v.name))?;
@@ -141,47 +134,17 @@ pub fn validate(md: &ModelDescription) -> Result<(), String> {
              outputs are at indices {declared:?}, Outputs lists {listed:?}"
         ));
     }
-    if let Some(de) = md.default_experiment {
-        for (what, x) in [
-            ("startTime", de.start_time),
-            ("stopTime", de.stop_time),
-            ("stepSize", de.step_size),
-        ] {
-            format_real(x).map_err(|e| format!("DefaultExperiment {what}: {e}"))?;
-        }
-    }
-    Ok(())
+    validate_default_experiment(md)
 }
 
-/// Writes `modelDescription.xml` for `md` (after [`validate`]).
+/// Writes `modelDescription.xml` for `md` (after [`validate`]): the one writer
+/// ([`write_document`]) with FMI 2.0's [`Parts`].
 pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
     validate(md)?;
-    let mut w = XmlOut {
-        w: Writer::new_with_indent(Vec::new(), b' ', 2),
-    };
-    w.event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
-
-    let mut root = vec![
-        ("fmiVersion", "2.0".to_string()),
-        ("modelName", md.model_name.clone()),
-        ("guid", md.guid.clone()),
-    ];
-    if !md.description.is_empty() {
-        root.push(("description", md.description.clone()));
-    }
-    if !md.version.is_empty() {
-        root.push(("version", md.version.clone()));
-    }
-    if !md.generation_tool.is_empty() {
-        root.push(("generationTool", md.generation_tool.clone()));
-    }
-    root.push(("variableNamingConvention", "structured".to_string()));
-    w.start("fmiModelDescription", &root)?;
-
     let c = md.capabilities;
-    w.empty(
+    let interfaces = vec![Node::new(
         "CoSimulation",
-        &[
+        vec![
             ("modelIdentifier", md.model_identifier.clone()),
             (
                 "canHandleVariableCommunicationStepSize",
@@ -205,39 +168,9 @@ pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
                 fmi_layer::CAN_NOT_USE_MEMORY_MANAGEMENT_FUNCTIONS.to_string(),
             ),
         ],
-    )?;
-
-    write_unit_definitions(&mut w, md)?;
-
-    if !md.log_categories.is_empty() {
-        w.start("LogCategories", &[])?;
-        for (name, description) in &md.log_categories {
-            let mut a = vec![("name", name.clone())];
-            if !description.is_empty() {
-                a.push(("description", description.clone()));
-            }
-            w.empty("Category", &a)?;
-        }
-        w.end("LogCategories")?;
-    }
-
-    if let Some(de) = md.default_experiment {
-        w.empty(
-            "DefaultExperiment",
-            &[
-                ("startTime", format_real(de.start_time)?),
-                ("stopTime", format_real(de.stop_time)?),
-                ("stepSize", format_real(de.step_size)?),
-            ],
-        )?;
-    }
-
-    w.start("ModelVariables", &[])?;
+    )];
+    let mut variables = Vec::with_capacity(md.variables.len());
     for (i, v) in md.variables.iter().enumerate() {
-        w.event(Event::Comment(BytesText::new(&format!(
-            " index {} ",
-            i + 1
-        ))))?;
         let mut a = vec![
             ("name", v.name.clone()),
             ("valueReference", v.value_reference.to_string()),
@@ -250,14 +183,12 @@ pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
         if let Some(init) = v.initial {
             a.push(("initial", init.as_str().to_string()));
         }
-        w.start("ScalarVariable", &a)?;
         let (tag, attrs) = typed_element(&v.kind)?;
-        w.empty(tag, &attrs)?;
-        w.end("ScalarVariable")?;
+        let mut sv = Node::new("ScalarVariable", a).with(vec![Node::new(tag, attrs)]);
+        sv.comment = Some(format!(" index {} ", i + 1));
+        variables.push(sv);
     }
-    w.end("ModelVariables")?;
-
-    w.start("ModelStructure", &[])?;
+    let mut structure = Vec::new();
     for (tag, list) in [
         ("Outputs", &md.outputs),
         ("InitialUnknowns", &md.initial_unknowns),
@@ -265,23 +196,180 @@ pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
         if list.is_empty() {
             continue;
         }
-        w.start(tag, &[])?;
-        for d in list {
+        let unknowns = list.iter().map(|d| {
             let mut a = vec![("index", (d.variable + 1).to_string())];
             if let Some(deps) = &d.depends_on {
                 let joined: Vec<String> = deps.iter().map(|j| (j + 1).to_string()).collect();
                 a.push(("dependencies", joined.join(" ")));
             }
-            w.empty("Unknown", &a)?;
+            Node::new("Unknown", a)
+        });
+        structure.push(Node::new(tag, vec![]).with(unknowns.collect()));
+    }
+    let parts = Parts {
+        fmi_version: "2.0",
+        id: ("guid", md.guid.clone()),
+        interfaces,
+        log_categories: md.log_categories.clone(),
+        always_log_categories: false,
+        variables,
+        structure,
+    };
+    write_document(md, parts)
+}
+
+/// What one FMI version's `modelDescription.xml` has in the places where the versions
+/// differ; everything else ([`write_document`]) is written the same way for both.
+pub(crate) struct Parts {
+    /// `fmiVersion`.
+    pub fmi_version: &'static str,
+    /// The identity attribute of the root: `guid` (FMI 2.0) or `instantiationToken`.
+    pub id: (&'static str, String),
+    /// The interface elements (`<CoSimulation>`, `<ScheduledExecution>`).
+    pub interfaces: Vec<Node>,
+    /// `<LogCategories>`, as (name, description).
+    pub log_categories: Vec<(String, String)>,
+    /// Whether `<LogCategories>` is written when empty (FMI 3.0 always has the standard ones).
+    pub always_log_categories: bool,
+    /// The children of `<ModelVariables>`.
+    pub variables: Vec<Node>,
+    /// The children of `<ModelStructure>`.
+    pub structure: Vec<Node>,
+}
+
+/// One element: written empty without children, else as start, children, end; an XML
+/// comment before it when `comment` is set.
+pub(crate) struct Node {
+    /// A comment written before the element.
+    pub comment: Option<String>,
+    /// The element name.
+    pub tag: &'static str,
+    /// Its attributes, in writing order.
+    pub attrs: Vec<(&'static str, String)>,
+    /// Its child elements.
+    pub children: Vec<Node>,
+}
+
+impl Node {
+    /// An element without comment or children.
+    pub(crate) fn new(tag: &'static str, attrs: Vec<(&'static str, String)>) -> Node {
+        Node {
+            comment: None,
+            tag,
+            attrs,
+            children: Vec::new(),
         }
-        w.end(tag)?;
+    }
+
+    /// The element with these children.
+    pub(crate) fn with(mut self, children: Vec<Node>) -> Node {
+        self.children = children;
+        self
+    }
+
+    fn write(&self, w: &mut XmlOut) -> Result<(), String> {
+        if let Some(c) = &self.comment {
+            w.event(Event::Comment(BytesText::new(c)))?;
+        }
+        if self.children.is_empty() {
+            return w.empty(self.tag, &self.attrs);
+        }
+        w.start(self.tag, &self.attrs)?;
+        for c in &self.children {
+            c.write(w)?;
+        }
+        w.end(self.tag)
+    }
+}
+
+/// The one writer of both versions' `modelDescription.xml`, in the order both schemas
+/// prescribe: the root with its attributes, the interfaces, `<UnitDefinitions>`,
+/// `<LogCategories>`, `<DefaultExperiment>`, `<ModelVariables>`, `<ModelStructure>`.
+pub(crate) fn write_document(md: &ModelDescription, parts: Parts) -> Result<String, String> {
+    let mut w = XmlOut::new();
+    w.event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    let mut root = vec![
+        ("fmiVersion", parts.fmi_version.to_string()),
+        ("modelName", md.model_name.clone()),
+        parts.id,
+    ];
+    if !md.description.is_empty() {
+        root.push(("description", md.description.clone()));
+    }
+    if !md.version.is_empty() {
+        root.push(("version", md.version.clone()));
+    }
+    if !md.generation_tool.is_empty() {
+        root.push(("generationTool", md.generation_tool.clone()));
+    }
+    root.push(("variableNamingConvention", "structured".to_string()));
+    w.start("fmiModelDescription", &root)?;
+    for i in &parts.interfaces {
+        i.write(&mut w)?;
+    }
+    write_unit_definitions(&mut w, md)?;
+    if parts.always_log_categories || !parts.log_categories.is_empty() {
+        let categories = parts.log_categories.into_iter().map(|(name, description)| {
+            let mut a = vec![("name", name)];
+            if !description.is_empty() {
+                a.push(("description", description));
+            }
+            Node::new("Category", a)
+        });
+        Node::new("LogCategories", vec![])
+            .with(categories.collect())
+            .write(&mut w)?;
+    }
+    if let Some(de) = md.default_experiment {
+        w.empty(
+            "DefaultExperiment",
+            &[
+                ("startTime", format_real(de.start_time)?),
+                ("stopTime", format_real(de.stop_time)?),
+                ("stepSize", format_real(de.step_size)?),
+            ],
+        )?;
+    }
+    w.start("ModelVariables", &[])?;
+    for v in &parts.variables {
+        v.write(&mut w)?;
+    }
+    w.end("ModelVariables")?;
+    w.start("ModelStructure", &[])?;
+    for s in &parts.structure {
+        s.write(&mut w)?;
     }
     w.end("ModelStructure")?;
     w.end("fmiModelDescription")?;
+    w.finish()
+}
 
-    let mut text = String::from_utf8(w.w.into_inner()).map_err(|e| e.to_string())?;
-    text.push('\n');
-    Ok(text)
+/// The checks both versions make of the default experiment: finite times.
+pub(crate) fn validate_default_experiment(md: &ModelDescription) -> Result<(), String> {
+    if let Some(de) = md.default_experiment {
+        for (what, x) in [
+            ("startTime", de.start_time),
+            ("stopTime", de.stop_time),
+            ("stepSize", de.step_size),
+        ] {
+            format_real(x).map_err(|e| format!("DefaultExperiment {what}: {e}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// A variable's unit must be declared in `<UnitDefinitions>` (both versions).
+pub(crate) fn validate_unit(
+    name: &str,
+    unit: Option<&String>,
+    units: &HashSet<&str>,
+) -> Result<(), String> {
+    match unit {
+        Some(u) if !units.contains(u.as_str()) => Err(format!(
+            "variable {name:?}: unit {u:?} is not declared in UnitDefinitions"
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// An element name with its attributes, in writing order.

@@ -16,12 +16,12 @@
 
 use std::collections::HashSet;
 
+use crate::xml::{
+    Node, Parts, format_real, validate_default_experiment, validate_unit, write_document,
+};
 use fmi_layer::ModelDescription;
 use fmi_layer::fmi3::STANDARD_LOG_CATEGORIES_3;
 use fmi_layer::fmi3::variables::{Causality3, Fmi3Description, Start, Type3, Variable};
-use quick_xml::events::{BytesDecl, BytesText, Event};
-
-use crate::xml::{XmlOut, format_real};
 
 /// The `fmiVersion` of FMI 3.0.x files (FMI 3.0.2, section 2.4.1: "The value for this
 /// version is `3.0`").
@@ -89,14 +89,7 @@ pub fn validate(
                 v.name, v.value_reference
             ));
         }
-        if let Some(u) = &v.unit
-            && !units.contains(u.as_str())
-        {
-            return Err(format!(
-                "variable {:?}: unit {u:?} is not declared in UnitDefinitions",
-                v.name
-            ));
-        }
+        validate_unit(&v.name, v.unit.as_ref(), &units)?;
         for (what, x) in [("min", v.min), ("max", v.max)] {
             if let Some(x) = x {
                 format_real(x).map_err(|e| format!("variable {:?}: {what}: {e}", v.name))?;
@@ -171,16 +164,7 @@ pub fn validate(
             }
         }
     }
-    if let Some(de) = md.default_experiment {
-        for (what, x) in [
-            ("startTime", de.start_time),
-            ("stopTime", de.stop_time),
-            ("stepSize", de.step_size),
-        ] {
-            format_real(x).map_err(|e| format!("DefaultExperiment {what}: {e}"))?;
-        }
-    }
-    Ok(())
+    validate_default_experiment(md)
 }
 
 /// The log categories the FMI 3.0 layer serves: its standard ones
@@ -203,7 +187,8 @@ fn flag(b: bool) -> String {
     b.to_string()
 }
 
-/// Writes the FMI 3.0 `modelDescription.xml` (after [`validate`]).
+/// Writes the FMI 3.0 `modelDescription.xml` (after [`validate`]): the one writer
+/// ([`crate::xml::write_document`]) with FMI 3.0's [`Parts`].
 pub fn model_description_xml(
     md: &ModelDescription,
     d: &Fmi3Description,
@@ -212,25 +197,6 @@ pub fn model_description_xml(
     // `time` has the unit s: declared even when the model has no other quantity in s
     let md = &fmi_layer::fmi3::variables::with_time_unit(md);
     validate(md, d, interfaces)?;
-    let mut w = XmlOut::new();
-    w.event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
-    let mut root = vec![
-        ("fmiVersion", FMI_VERSION.to_string()),
-        ("modelName", md.model_name.clone()),
-        ("instantiationToken", d.instantiation_token.clone()),
-    ];
-    if !md.description.is_empty() {
-        root.push(("description", md.description.clone()));
-    }
-    if !md.version.is_empty() {
-        root.push(("version", md.version.clone()));
-    }
-    if !md.generation_tool.is_empty() {
-        root.push(("generationTool", md.generation_tool.clone()));
-    }
-    root.push(("variableNamingConvention", "structured".to_string()));
-    w.start("fmiModelDescription", &root)?;
-
     let c = interfaces.common;
     let common = |id: &str| -> Vec<(&'static str, String)> {
         vec![
@@ -247,6 +213,7 @@ pub fn model_description_xml(
             ("providesPerElementDependencies", flag(false)),
         ]
     };
+    let mut elements = Vec::new();
     if let Some(cs) = interfaces.co_simulation {
         let mut a = common(&md.model_identifier);
         a.extend([
@@ -264,57 +231,30 @@ pub fn model_description_xml(
             ("hasEventMode", flag(cs.has_event_mode)),
             ("providesEvaluateDiscreteStates", flag(false)),
         ]);
-        w.empty("CoSimulation", &a)?;
+        elements.push(Node::new("CoSimulation", a));
     }
     if interfaces.scheduled_execution {
-        w.empty("ScheduledExecution", &common(&md.model_identifier))?;
+        elements.push(Node::new(
+            "ScheduledExecution",
+            common(&md.model_identifier),
+        ));
     }
-
-    crate::xml::write_unit_definitions(&mut w, md)?;
-
-    // the FMI 3.0 layer's standard categories, then the model's own (whose descriptions
-    // name the FMI 2.0 functions, `fmi2ExitInitializationMode`: here the FMI 3.0 ones)
-    w.start("LogCategories", &[])?;
-    for (name, description) in log_categories(md) {
-        let mut a = vec![("name", name)];
-        if !description.is_empty() {
-            a.push(("description", description));
-        }
-        w.empty("Category", &a)?;
-    }
-    w.end("LogCategories")?;
-
-    if let Some(de) = md.default_experiment {
-        w.empty(
-            "DefaultExperiment",
-            &[
-                ("startTime", format_real(de.start_time)?),
-                ("stopTime", format_real(de.stop_time)?),
-                ("stepSize", format_real(de.step_size)?),
-            ],
-        )?;
-    }
-
-    w.start("ModelVariables", &[])?;
+    let mut variables = Vec::with_capacity(d.variables.len());
     for v in &d.variables {
+        let mut node = variable(v)?;
         if v.is_array() {
             let dims: Vec<String> = v.dimensions.iter().map(usize::to_string).collect();
-            w.event(Event::Comment(BytesText::new(&format!(
+            let elems: Vec<String> = v.elements.iter().map(u32::to_string).collect();
+            node.comment = Some(format!(
                 " {} [{}], FMI 2.0 value references {} ",
                 v.name,
                 dims.join(", "),
-                v.elements
-                    .iter()
-                    .map(u32::to_string)
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            ))))?;
+                elems.join(" ")
+            ));
         }
-        write_variable(&mut w, v)?;
+        variables.push(node);
     }
-    w.end("ModelVariables")?;
-
-    w.start("ModelStructure", &[])?;
+    let mut structure = Vec::new();
     for (tag, list) in [
         ("Output", &d.outputs),
         ("InitialUnknown", &d.initial_unknowns),
@@ -325,16 +265,26 @@ pub fn model_description_xml(
                 let joined: Vec<String> = deps.iter().map(u32::to_string).collect();
                 a.push(("dependencies", joined.join(" ")));
             }
-            w.empty(tag, &a)?;
+            structure.push(Node::new(tag, a));
         }
     }
-    w.end("ModelStructure")?;
-    w.end("fmiModelDescription")?;
-    w.finish()
+    let parts = Parts {
+        fmi_version: FMI_VERSION,
+        id: ("instantiationToken", d.instantiation_token.clone()),
+        interfaces: elements,
+        // the FMI 3.0 layer's standard categories, then the model's own (whose
+        // descriptions name the FMI 2.0 functions, `fmi2ExitInitializationMode`: here the
+        // FMI 3.0 ones)
+        log_categories: log_categories(md),
+        always_log_categories: true,
+        variables,
+        structure,
+    };
+    write_document(md, parts)
 }
 
 /// One `<Float64>`/`<Int32>`/`<Boolean>`/`<String>`/`<Clock>` element.
-fn write_variable(w: &mut XmlOut, v: &Variable) -> Result<(), String> {
+fn variable(v: &Variable) -> Result<Node, String> {
     let mut a = vec![
         ("name", v.name.clone()),
         ("valueReference", v.value_reference.to_string()),
@@ -407,19 +357,15 @@ fn write_variable(w: &mut XmlOut, v: &Variable) -> Result<(), String> {
         Some(Start::String(xs)) => string_starts = xs,
         None => {}
     }
-    let tag = v.ty.as_str();
-    if v.dimensions.is_empty() && string_starts.is_empty() {
-        return w.empty(tag, &a);
-    }
-    w.start(tag, &a)?;
     // fmi3ArrayableVariable's <Dimension> comes before fmi3String's <Start>
-    for n in &v.dimensions {
-        w.empty("Dimension", &[("start", n.to_string())])?;
-    }
-    for s in string_starts {
-        w.empty("Start", &[("value", s.clone())])?;
-    }
-    w.end(tag)
+    let dims = v
+        .dimensions
+        .iter()
+        .map(|n| Node::new("Dimension", vec![("start", n.to_string())]));
+    let starts = string_starts
+        .iter()
+        .map(|s| Node::new("Start", vec![("value", s.clone())]));
+    Ok(Node::new(v.ty.as_str(), a).with(dims.chain(starts).collect()))
 }
 
 #[cfg(test)]
@@ -430,6 +376,7 @@ mod tests {
         ScalarVariable, UnitDefinition, VarKind, Variability,
     };
     use quick_xml::Reader;
+    use quick_xml::events::Event;
     use std::collections::BTreeMap;
 
     /// (element name, attributes, ancestor path) of every start/empty element.
