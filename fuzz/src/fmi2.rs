@@ -500,6 +500,55 @@ impl<'t> Host<'t> {
     }
 }
 
+thread_local! {
+    /// Instances kept between inputs (this thread's, one per target), see [`Host::reused`].
+    static POOL: std::cell::RefCell<Vec<Host<'static>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A [`Host`] taken from this thread's pool, put back when dropped.
+struct Pooled(Option<Host<'static>>);
+
+impl std::ops::Deref for Pooled {
+    type Target = Host<'static>;
+    fn deref(&self) -> &Host<'static> {
+        self.0.as_ref().expect("taken only on drop")
+    }
+}
+
+impl Drop for Pooled {
+    fn drop(&mut self) {
+        if let Some(h) = self.0.take() {
+            POOL.with(|p| p.borrow_mut().push(h));
+        }
+    }
+}
+
+impl Host<'static> {
+    /// An instance as freshly instantiated with `logging_on`: one this thread used for an
+    /// earlier input, after `fmi2Reset` and `fmi2SetDebugLogging(logging_on)` of every
+    /// category (what `fmi2Reset` keeps), or a new one. Instantiating (reading and
+    /// parsing the configuration, building the tables) for every input would dominate
+    /// the fuzzer's time.
+    fn reused(t: &'static Target, logging_on: bool) -> Pooled {
+        let kept = POOL.with(|p| {
+            let mut p = p.borrow_mut();
+            let i = p.iter().position(|h| std::ptr::eq(h.t, t))?;
+            Some(p.swap_remove(i))
+        });
+        if let Some(h) = kept {
+            // SAFETY: a live instance of this thread.
+            let ok = unsafe {
+                (h.api().reset)(h.c) == OK
+                    && (h.api().set_debug_logging)(h.c, c_int::from(logging_on), 0, null()) == OK
+            };
+            if ok {
+                return Pooled(Some(h));
+            }
+        }
+        Pooled(Some(Host::new(t, logging_on)))
+    }
+}
+
 impl Drop for Host<'_> {
     fn drop(&mut self) {
         // SAFETY: live instance, freed once.
@@ -546,7 +595,7 @@ pub struct Outcome {
 /// instance bit-identical (its own serialized state unchanged); an accepted blob
 /// serializes back to the same bytes and, once set with fmi2SetFMUstate, is what
 /// the instance serializes to; stepping, reading and resetting it then never crash.
-pub fn state_blob(t: &Target, data: &[u8]) -> Outcome {
+pub fn state_blob(t: &'static Target, data: &[u8]) -> Outcome {
     let Some((&mode, rest)) = data.split_first() else {
         return Outcome::default();
     };
@@ -554,7 +603,7 @@ pub fn state_blob(t: &Target, data: &[u8]) -> Outcome {
     if mode & 1 != 0 {
         fix_envelope(&mut blob);
     }
-    let h = Host::new(t, mode & 0x80 != 0);
+    let h = Host::reused(t, mode & 0x80 != 0);
     h.drive((mode >> 1) & 3);
     let a = h.api();
     let before = h.snapshot().expect("fmi2GetFMUstate in a live state");
@@ -809,9 +858,9 @@ struct Slot {
 /// serialized state); after a failed fmi2DoStep the instance is in Error and refuses
 /// fmi2DoStep, inputs and fmi2Terminate until fmi2Reset or fmi2SetFMUstate; a wrong
 /// GUID or model-exchange instantiation returns NULL.
-pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
+pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
     let mut b = Bytes { d: data, i: 0 };
-    let h = Host::new(t, b.u8() & 1 != 0);
+    let h = Host::reused(t, b.u8() & 1 != 0);
     let a = h.api();
     let v = Vrs::of(&t.description);
     let mut state = S::Instantiated;

@@ -75,6 +75,8 @@ pub struct Api {
     pub enter_step_mode: Simple,
     pub terminate: Simple,
     pub reset: Simple,
+    pub set_debug_logging:
+        unsafe extern "C" fn(Fmi3Instance, Boolean3, usize, *const String3) -> StatusCode3,
     pub get_float64: Get<f64>,
     pub set_float64: Set<f64>,
     pub get_int32: Get<i32>,
@@ -129,6 +131,7 @@ macro_rules! linked_fmi3 {
             enter_step_mode: fmi3EnterStepMode,
             terminate: fmi3Terminate,
             reset: fmi3Reset,
+            set_debug_logging: fmi3SetDebugLogging,
             get_float64: fmi3GetFloat64,
             set_float64: fmi3SetFloat64,
             get_int32: fmi3GetInt32,
@@ -217,6 +220,8 @@ impl Vrs {
 struct Host<'t> {
     t: &'t Target,
     c: Fmi3Instance,
+    /// The interface: Scheduled Execution, event mode used.
+    kind: (bool, bool),
 }
 
 impl<'t> Host<'t> {
@@ -268,7 +273,11 @@ impl<'t> Host<'t> {
             );
             return None;
         }
-        Some(Host { t, c })
+        Some(Host {
+            t,
+            c,
+            kind: (se, event_mode),
+        })
     }
 
     fn api(&self) -> &Api {
@@ -397,6 +406,57 @@ impl<'t> Host<'t> {
     }
 }
 
+thread_local! {
+    /// Instances kept between inputs (this thread's, one per target and interface), see
+    /// [`Host::reused`].
+    static POOL: std::cell::RefCell<Vec<Host<'static>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A [`Host`] taken from this thread's pool, put back when dropped.
+struct Pooled(Option<Host<'static>>);
+
+impl std::ops::Deref for Pooled {
+    type Target = Host<'static>;
+    fn deref(&self) -> &Host<'static> {
+        self.0.as_ref().expect("taken only on drop")
+    }
+}
+
+impl Drop for Pooled {
+    fn drop(&mut self) {
+        if let Some(h) = self.0.take() {
+            POOL.with(|p| p.borrow_mut().push(h));
+        }
+    }
+}
+
+impl Host<'static> {
+    /// An instance of this interface as freshly instantiated with `logging_on`: one this
+    /// thread used for an earlier input, after `fmi3Reset` and `fmi3SetDebugLogging` of
+    /// every category (what `fmi3Reset` keeps), or a new one (`None`: the FMU does not
+    /// have the interface). Instantiating for every input would dominate the fuzzer's time.
+    fn reused(t: &'static Target, se: bool, event_mode: bool, logging_on: bool) -> Option<Pooled> {
+        let kept = POOL.with(|p| {
+            let mut p = p.borrow_mut();
+            let i = p
+                .iter()
+                .position(|h| std::ptr::eq(h.t, t) && h.kind == (se, event_mode))?;
+            Some(p.swap_remove(i))
+        });
+        if let Some(h) = kept {
+            let on = Boolean3::from(logging_on);
+            // SAFETY: a live instance of this thread.
+            let ok = unsafe {
+                (h.api().reset)(h.c) == OK && (h.api().set_debug_logging)(h.c, on, 0, null()) == OK
+            };
+            if ok {
+                return Some(Pooled(Some(h)));
+            }
+        }
+        Host::new(t, se, event_mode, logging_on).map(|h| Pooled(Some(h)))
+    }
+}
+
 impl Drop for Host<'_> {
     fn drop(&mut self) {
         // SAFETY: live instance, freed once.
@@ -437,7 +497,7 @@ pub struct Outcome {
 /// blob serializes back to the same bytes and, once set with fmi3SetFMUState, is what
 /// the instance serializes to; reading, stepping and resetting it then never crash, and
 /// outputs read with fmi3OK are finite.
-pub fn state_blob(t: &Target, data: &[u8]) -> Outcome {
+pub fn state_blob(t: &'static Target, data: &[u8]) -> Outcome {
     let Some((&mode, rest)) = data.split_first() else {
         return Outcome::default();
     };
@@ -446,7 +506,7 @@ pub fn state_blob(t: &Target, data: &[u8]) -> Outcome {
         fix_envelope(&mut blob);
     }
     let se = mode & 8 != 0 && t.scheduled;
-    let Some(h) = Host::new(t, se, false, mode & 0x80 != 0) else {
+    let Some(h) = Host::reused(t, se, false, mode & 0x80 != 0) else {
         return Outcome::default();
     };
     h.drive((mode >> 1) & 3, se);
@@ -625,22 +685,32 @@ fn may_change_on_error(op: u8) -> bool {
 /// model (setters, getters, state transitions refused by the state machine, corrupted
 /// blobs) leaves the instance bit-identical (its serialized state unchanged); outputs
 /// read with fmi3OK are finite; fmi3DoStep's flags stay false.
-pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
+pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
     let mut b = Bytes(data);
     let mode = b.u8();
     let se = mode & 1 != 0 && t.scheduled;
-    let Some(h) = Host::new(t, se, mode & 2 != 0, mode & 0x80 != 0) else {
+    let Some(h) = Host::reused(t, se, mode & 2 != 0, mode & 0x80 != 0) else {
         return Outcome::default();
     };
     let a = h.api();
     let v = Vrs::of(&t.vars);
     let mut now = 0.0f64;
     let mut saved: Vec<FmuState3> = vec![];
+    // the state the table predicts for each saved FMU state
+    let mut saved_states: Vec<S3> = vec![];
+    let interface = Interface {
+        se,
+        event_mode: !se && mode & 2 != 0,
+    };
+    let mut state = S3::Instantiated;
     let mut calls = 0;
     while !b.done() && calls < 200 {
         calls += 1;
         let op = b.u8() % 16;
         let before = h.snapshot();
+        // what op 12, 13 and 15 did: the state restored, reset rather than terminate
+        let mut restored: Option<S3> = None;
+        let mut reset = false;
         // SAFETY: live instance; every pointer below is valid for the counts passed
         // (or NULL with a count of 0).
         let r = unsafe {
@@ -719,13 +789,16 @@ pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
                     let r = (a.get_fmu_state)(h.c, &mut s);
                     if r == OK {
                         saved.push(s);
+                        saved_states.push(state);
                     }
                     r
                 }
                 12 => {
-                    let Some(&s) = saved.get(b.u8() as usize % saved.len().max(1)) else {
+                    let i = b.u8() as usize % saved.len().max(1);
+                    let Some(&s) = saved.get(i) else {
                         continue;
                     };
+                    restored = Some(saved_states[i]);
                     (a.set_fmu_state)(h.c, s)
                 }
                 13 => {
@@ -741,6 +814,7 @@ pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
                     let mut s = null_mut();
                     let r = (a.deserialize)(h.c, blob.as_ptr(), blob.len(), &mut s);
                     if r == OK {
+                        restored = state_code(&blob).and_then(S3::from_code);
                         let r = (a.set_fmu_state)(h.c, s);
                         assert_eq!((a.free_fmu_state)(h.c, &mut s), OK);
                         r
@@ -759,6 +833,7 @@ pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
                 _ => match b.u8() % 2 {
                     0 => (a.terminate)(h.c),
                     _ => {
+                        reset = true;
                         let r = (a.reset)(h.c);
                         if r == OK {
                             now = 0.0;
@@ -773,12 +848,51 @@ pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
             matches!(r, OK | WARNING | DISCARD | ERROR),
             "op {op}: status {r}"
         );
+        let after = h.snapshot();
         if r == ERROR && !may_change_on_error(op) {
             assert!(
-                h.snapshot() == before,
+                after == before,
                 "op {op}: a refused call changed the instance"
             );
         }
+        // the independent state table: a call it does not allow is refused and changes
+        // nothing; the state the instance reports is the one it predicts
+        let call = Call3::of(op, reset);
+        let ok = call.allowed(state, interface);
+        if !ok {
+            assert_eq!(
+                r, ERROR,
+                "op {op} ({call:?}) in state {state:?} must be refused"
+            );
+            assert!(
+                after == before,
+                "op {op} ({call:?}) refused, yet changed the instance"
+            );
+        }
+        let predicted = if !ok {
+            state
+        } else if r == ERROR {
+            // the model's own refusal (a design, a step, a tick): nothing changed, or the
+            // model failed and the instance is in Error
+            match call {
+                Call3::Step | Call3::Activate | Call3::UpdateDiscrete if after != before => {
+                    S3::Error
+                }
+                _ => state,
+            }
+        } else {
+            call.next(state, interface, restored)
+        };
+        let reported = after
+            .as_deref()
+            .and_then(state_code)
+            .and_then(S3::from_code);
+        assert_eq!(
+            reported,
+            Some(predicted),
+            "op {op} ({call:?}) status {r} from state {state:?}"
+        );
+        state = predicted;
     }
     for mut s in saved {
         // SAFETY: states of this instance.
@@ -789,6 +903,133 @@ pub fn call_sequence(t: &Target, data: &[u8]) -> Outcome {
     Outcome {
         accepted: false,
         calls,
+    }
+}
+
+// ------------------------------------------------------------------ the state table
+
+/// The FMI 3.0 state of the instance as the host sees it (standard sections 2.3, 4.2 and
+/// 5.2, restricted to what a synchronous FMU without structural parameters reaches), with
+/// the layer's Error after a failed model computation. Written here independently of
+/// `fmi_layer::fmi3::state`: the codes are those of the serialized FMU state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum S3 {
+    Instantiated,
+    Init,
+    Event,
+    Step,
+    ClockActivation,
+    Terminated,
+    Error,
+}
+
+impl S3 {
+    fn from_code(c: u8) -> Option<S3> {
+        Some(match c {
+            0 => S3::Instantiated,
+            1 => S3::Init,
+            2 => S3::Event,
+            3 => S3::Step,
+            4 => S3::ClockActivation,
+            5 => S3::Terminated,
+            6 => S3::Error,
+            _ => return None,
+        })
+    }
+}
+
+/// The FMI 3.0 state code in a serialized FMU state: after the envelope's header
+/// (`fmi_layer::envelope`, 42 bytes and the token) and the layer magic `FMI3`.
+fn state_code(blob: &[u8]) -> Option<u8> {
+    let g = u32::from_le_bytes(blob.get(12..16)?.try_into().ok()?) as usize;
+    blob.get(46usize.checked_add(g)?).copied()
+}
+
+/// The interface an instance was created for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Interface {
+    /// Scheduled Execution.
+    se: bool,
+    /// Co-Simulation with `eventModeUsed = true`.
+    event_mode: bool,
+}
+
+/// The calls of [`call_sequence`], by the state table's rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Call3 {
+    EnterInit,
+    /// fmi3SetFloat64 / fmi3SetInt32.
+    Set,
+    ExitInit,
+    EnterEventMode,
+    EnterStepMode,
+    Step,
+    Activate,
+    UpdateDiscrete,
+    SetClock,
+    /// fmi3GetFMUState (and the reads of op 14).
+    Get,
+    /// fmi3SetFMUState of a saved or a deserialized state.
+    Restore,
+    Terminate,
+    Reset,
+}
+
+impl Call3 {
+    fn of(op: u8, reset: bool) -> Call3 {
+        match op {
+            0 => Call3::EnterInit,
+            1 | 3 => Call3::Set,
+            2 => Call3::ExitInit,
+            4 => Call3::EnterEventMode,
+            5 => Call3::EnterStepMode,
+            6 | 7 => Call3::Step,
+            8 => Call3::Activate,
+            9 => Call3::UpdateDiscrete,
+            10 => Call3::SetClock,
+            11 | 14 => Call3::Get,
+            12 | 13 => Call3::Restore,
+            _ if reset => Call3::Reset,
+            _ => Call3::Terminate,
+        }
+    }
+
+    /// Whether the standard allows the call in `s` for this interface.
+    fn allowed(self, s: S3, i: Interface) -> bool {
+        use S3::*;
+        match self {
+            Call3::EnterInit => s == Instantiated,
+            Call3::Set => matches!(s, Instantiated | Init | Event | Step | ClockActivation),
+            Call3::ExitInit => s == Init,
+            Call3::EnterEventMode => s == Step && i.event_mode,
+            Call3::EnterStepMode | Call3::UpdateDiscrete | Call3::SetClock => s == Event,
+            Call3::Step => s == Step,
+            Call3::Activate => s == ClockActivation,
+            Call3::Terminate => matches!(s, Event | Step | ClockActivation),
+            Call3::Get | Call3::Restore | Call3::Reset => true,
+        }
+    }
+
+    /// The state after the call returned fmi3OK in `s` (`restored`: the state of the FMU
+    /// state set by a restore).
+    fn next(self, s: S3, i: Interface, restored: Option<S3>) -> S3 {
+        match self {
+            Call3::EnterInit => S3::Init,
+            Call3::ExitInit if i.se => S3::ClockActivation,
+            Call3::ExitInit if i.event_mode => S3::Event,
+            Call3::ExitInit => S3::Step,
+            Call3::EnterEventMode => S3::Event,
+            Call3::EnterStepMode => S3::Step,
+            Call3::Terminate => S3::Terminated,
+            Call3::Reset => S3::Instantiated,
+            Call3::Restore => restored.expect("a restore of a state of known FMI 3.0 state"),
+            Call3::Set
+            | Call3::Step
+            | Call3::Activate
+            | Call3::UpdateDiscrete
+            | Call3::SetClock
+            | Call3::Get => s,
+        }
     }
 }
 

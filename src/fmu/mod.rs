@@ -28,6 +28,7 @@
 //! 1 ms from 0) and the coarse spacing of doubles at large start times (one unit of
 //! roundoff of `t` exceeds 1e-9 s above 2^22 s).
 
+pub mod designs;
 mod params;
 mod variables;
 
@@ -271,9 +272,11 @@ impl ControllerFmu {
             }
             // the parameters other than the tunables are those of the design in force
             let spec = p.spec()?;
+            // (the design in force retuned: only what depends on k; before the first
+            // design, the design of these parameters, kept for fmi*ExitInitializationMode)
             match &self.design {
-                Some(d) => d.retuned(&spec),
-                None => design::design(&spec),
+                Some(d) => d.retuned(&spec).map(drop).map_err(|e| e.to_string()),
+                None => designs::design_of(&p, &spec).map(drop),
             }
             .map_err(|e| format!("the design refuses k = {:?}: {e}", p.k))?;
         }
@@ -531,10 +534,10 @@ impl Model for ControllerFmu {
 
     fn exit_initialization(&mut self, log: &dyn Log) -> Result<(), String> {
         let spec = self.params.spec()?;
-        let d = design::design(&spec).map_err(|e| e.to_string())?;
+        let d = designs::design_of(&self.params, &spec)?;
         log.info("logDesign", &design::report::render(&d));
         self.ctrl = Some(Box::new(Controller::new(&d)));
-        self.design = Some(Arc::new(d));
+        self.design = Some(d);
         self.held_u = [0.0; MAX_M];
         self.next_sample = 0.0;
         self.time = self.t_start;
@@ -706,7 +709,7 @@ impl Model for ControllerFmu {
         (out.ctrl, out.design) = if r.bool("designed")? {
             // the gains are a deterministic function of the parameters: design again
             let spec = out.params.spec()?;
-            let d = design::design(&spec)
+            let d = designs::design_of(&out.params, &spec)
                 .map_err(|e| format!("serialized parameters no longer design: {e}"))?;
             let mut c = Controller::new(&d);
             let mut w = [0.0; MAX_AUG];
@@ -714,7 +717,7 @@ impl Model for ControllerFmu {
             c.state.w = w;
             fill(&mut c.state.z_hat, r.f64s("z_hat")?, "z_hat")?;
             fill(&mut c.state.x_m, r.f64s("x_m")?, "x_m")?;
-            (Some(Box::new(c)), Some(Arc::new(d)))
+            (Some(Box::new(c)), Some(d))
         } else {
             (None, None)
         };
