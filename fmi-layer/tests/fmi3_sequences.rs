@@ -8,6 +8,8 @@
 
 #[macro_use]
 mod fmi3_common;
+#[macro_use]
+mod fmu_state_calls;
 use fmi3_common::*;
 use std::ffi::c_int;
 use std::ptr::null_mut;
@@ -320,48 +322,9 @@ unsafe fn perform(
             }
             Op::Terminate => (fmi3Terminate(c), None),
             Op::Reset => (fmi3Reset(c), None),
-            Op::SaveState => {
-                let mut st: FmuState3 = null_mut();
-                let r = fmi3GetFMUState(c, &mut st);
-                if r == OK {
-                    if !slot.is_null() {
-                        assert_eq!(fmi3FreeFMUState(c, slot), OK);
-                    }
-                    *slot = st;
-                }
-                (r, None)
-            }
-            Op::RestoreState => {
-                if slot.is_null() {
-                    let mut st: FmuState3 = null_mut();
-                    let r = fmi3GetFMUState(c, &mut st);
-                    if r == OK {
-                        assert_eq!(fmi3FreeFMUState(c, &mut st), OK);
-                    }
-                    return (r, None);
-                }
-                (fmi3SetFMUState(c, *slot), None)
-            }
-            Op::SerializeRoundTrip => {
-                let mut st: FmuState3 = null_mut();
-                let r = fmi3GetFMUState(c, &mut st);
-                if r != OK {
-                    return (r, None);
-                }
-                let mut size = 0usize;
-                assert_eq!(fmi3SerializedFMUStateSize(c, st, &mut size), OK);
-                let mut blob = vec![0u8; size];
-                assert_eq!(fmi3SerializeFMUState(c, st, blob.as_mut_ptr(), size), OK);
-                let mut back: FmuState3 = null_mut();
-                assert_eq!(
-                    fmi3DeserializeFMUState(c, blob.as_ptr(), size, &mut back),
-                    OK
-                );
-                assert_eq!(fmi3SetFMUState(c, back), OK);
-                assert_eq!(fmi3FreeFMUState(c, &mut back), OK);
-                assert_eq!(fmi3FreeFMUState(c, &mut st), OK);
-                (OK, None)
-            }
+            Op::SaveState => (fmi3_state_fns!().save(c, slot), None),
+            Op::RestoreState => (fmi3_state_fns!().restore(c, *slot), None),
+            Op::SerializeRoundTrip => (fmi3_state_fns!().round_trip(c), None),
         }
     }
 }

@@ -3,6 +3,8 @@
 //! 5.2 and the clock table of 2.2.8), independently of the layer's masks.
 
 mod fmi3_common;
+#[macro_use]
+mod fmu_state_calls;
 use fmi3_common::*;
 use std::ffi::{CString, c_int};
 use std::ptr::{null, null_mut};
@@ -303,14 +305,7 @@ unsafe fn call(c: Fmi3Instance, f: &str, can_get_state: bool) -> c_int {
                 q.as_mut_ptr(),
                 0,
             ),
-            "fmi3GetFMUState" => {
-                let mut s2: FmuState3 = null_mut();
-                let r = fmi3GetFMUState(c, &mut s2);
-                if !s2.is_null() {
-                    assert_eq!(fmi3FreeFMUState(c, &mut s2), OK);
-                }
-                r
-            }
+            "fmi3GetFMUState" => fmi3_state_fns!().get_and_free(c),
             "fmi3SetFMUState" => fmi3SetFMUState(c, st),
             "fmi3FreeFMUState" => {
                 let mut s2: FmuState3 = null_mut();
@@ -318,14 +313,7 @@ unsafe fn call(c: Fmi3Instance, f: &str, can_get_state: bool) -> c_int {
             }
             "fmi3SerializedFMUStateSize" => fmi3SerializedFMUStateSize(c, st, &mut size),
             "fmi3SerializeFMUState" => fmi3SerializeFMUState(c, st, blob.as_mut_ptr(), size),
-            "fmi3DeserializeFMUState" => {
-                let mut s2: FmuState3 = null_mut();
-                let r = fmi3DeserializeFMUState(c, blob.as_ptr(), size, &mut s2);
-                if !s2.is_null() {
-                    assert_eq!(fmi3FreeFMUState(c, &mut s2), OK);
-                }
-                r
-            }
+            "fmi3DeserializeFMUState" => fmi3_state_fns!().deserialize_and_free(c, &blob[..size]),
             "fmi3GetDirectionalDerivative" | "fmi3GetAdjointDerivative" => {
                 let g = if f == "fmi3GetDirectionalDerivative" {
                     fmi3GetDirectionalDerivative

@@ -9,6 +9,8 @@
 //! reference model's, whatever came before.
 
 mod common;
+#[macro_use]
+mod fmu_state_calls;
 use common::*;
 use std::ffi::{CString, c_int};
 use std::ptr::{null, null_mut};
@@ -220,49 +222,10 @@ unsafe fn perform(c: Component, slot: &mut FmuState, op: &Op) -> (c_int, Option<
             }
             Op::Terminate => (fmi2Terminate(c), None),
             Op::Reset => (fmi2Reset(c), None),
-            Op::SaveState => {
-                let mut st: FmuState = null_mut();
-                let r = fmi2GetFMUstate(c, &mut st);
-                if r == OK {
-                    if !slot.is_null() {
-                        assert_eq!(fmi2FreeFMUstate(c, slot), OK);
-                    }
-                    *slot = st;
-                }
-                (r, None)
-            }
-            Op::RestoreState => {
-                if slot.is_null() {
-                    // nothing saved: the reference model keeps its state too
-                    let mut st: FmuState = null_mut();
-                    let r = fmi2GetFMUstate(c, &mut st);
-                    if r == OK {
-                        assert_eq!(fmi2FreeFMUstate(c, &mut st), OK);
-                    }
-                    return (r, None);
-                }
-                (fmi2SetFMUstate(c, *slot), None)
-            }
-            Op::SerializeRoundTrip => {
-                let mut st: FmuState = null_mut();
-                let r = fmi2GetFMUstate(c, &mut st);
-                if r != OK {
-                    return (r, None);
-                }
-                let mut size = 0usize;
-                assert_eq!(fmi2SerializedFMUstateSize(c, st, &mut size), OK);
-                let mut blob = vec![0 as std::ffi::c_char; size];
-                assert_eq!(fmi2SerializeFMUstate(c, st, blob.as_mut_ptr(), size), OK);
-                let mut back: FmuState = null_mut();
-                assert_eq!(
-                    fmi2DeSerializeFMUstate(c, blob.as_ptr(), size, &mut back),
-                    OK
-                );
-                assert_eq!(fmi2SetFMUstate(c, back), OK);
-                assert_eq!(fmi2FreeFMUstate(c, &mut back), OK);
-                assert_eq!(fmi2FreeFMUstate(c, &mut st), OK);
-                (OK, None)
-            }
+            Op::SaveState => (fmi2_state_fns!().save(c, slot), None),
+            // nothing saved: a get-and-free (the reference model keeps its state too)
+            Op::RestoreState => (fmi2_state_fns!().restore(c, *slot), None),
+            Op::SerializeRoundTrip => (fmi2_state_fns!().round_trip(c), None),
         }
     }
 }

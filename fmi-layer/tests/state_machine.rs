@@ -3,6 +3,8 @@
 //! (co-simulation state table, section 4.2.4), independently of the layer's masks.
 
 mod common;
+#[macro_use]
+mod fmu_state_calls;
 use common::*;
 use std::ffi::{CString, c_int};
 use std::ptr::{null, null_mut};
@@ -135,14 +137,7 @@ unsafe fn call(c: Component, f: &str, can_get_state: bool) -> c_int {
             "fmi2SetInteger" => fmi2SetInteger(c, [MODE].as_ptr(), 1, [2].as_ptr()),
             "fmi2SetBoolean" => fmi2SetBoolean(c, [ENABLE].as_ptr(), 1, [1].as_ptr()),
             "fmi2SetString" => fmi2SetString(c, [TAG].as_ptr(), 1, [tag.as_ptr()].as_ptr()),
-            "fmi2GetFMUstate" => {
-                let mut s2: FmuState = null_mut();
-                let r = fmi2GetFMUstate(c, &mut s2);
-                if !s2.is_null() {
-                    assert_eq!(fmi2FreeFMUstate(c, &mut s2), OK);
-                }
-                r
-            }
+            "fmi2GetFMUstate" => fmi2_state_fns!().get_and_free(c),
             "fmi2SetFMUstate" => fmi2SetFMUstate(c, st),
             "fmi2FreeFMUstate" => {
                 let mut s2: FmuState = null_mut();
@@ -150,14 +145,7 @@ unsafe fn call(c: Component, f: &str, can_get_state: bool) -> c_int {
             }
             "fmi2SerializedFMUstateSize" => fmi2SerializedFMUstateSize(c, st, &mut size),
             "fmi2SerializeFMUstate" => fmi2SerializeFMUstate(c, st, blob.as_mut_ptr(), size),
-            "fmi2DeSerializeFMUstate" => {
-                let mut s2: FmuState = null_mut();
-                let r = fmi2DeSerializeFMUstate(c, blob.as_ptr(), size, &mut s2);
-                if !s2.is_null() {
-                    assert_eq!(fmi2FreeFMUstate(c, &mut s2), OK);
-                }
-                r
-            }
+            "fmi2DeSerializeFMUstate" => fmi2_state_fns!().deserialize_and_free(c, &blob[..size]),
             "fmi2GetDirectionalDerivative" => fmi2GetDirectionalDerivative(
                 c,
                 [Y].as_ptr(),
