@@ -660,30 +660,17 @@ macro_rules! export_fmi3 {
     };
 }
 
-/// Implementation detail of [`export_fmi3!`].
+/// Implementation detail of [`export_fmi3!`]: every `fmi3*` function as one row, its C
+/// parameters and the body in [`crate::fmi3::abi`] it calls; the `@shims` arm writes the
+/// `extern "C"` shim of each row.
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __export_fmi3_impl {
     ($m:ty) => {
-
         /// FMI 3.0 `fmi3GetVersion`.
         #[unsafe(no_mangle)]
         pub extern "C" fn fmi3GetVersion() -> *const ::std::ffi::c_char {
             $crate::fmi3::abi::get_version()
-        }
-
-        /// FMI 3.0 `fmi3SetDebugLogging`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetDebugLogging(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            on: $crate::fmi3::abi::Boolean3,
-            n: usize,
-            cats: *const $crate::fmi3::abi::String3,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::set_debug_logging::<$m>(c, on, n, cats) }
         }
 
         /// FMI 3.0 `fmi3InstantiateModelExchange` (not supported: NULL).
@@ -724,18 +711,8 @@ macro_rules! __export_fmi3_impl {
         ) -> $crate::fmi3::abi::Fmi3Instance {
             unsafe {
                 $crate::fmi3::abi::instantiate_co_simulation::<$m>(
-                    name,
-                    token,
-                    res,
-                    visible,
-                    logging_on,
-                    event_mode_used,
-                    early_return_allowed,
-                    required,
-                    n_required,
-                    env,
-                    log,
-                    intermediate,
+                    name, token, res, visible, logging_on, event_mode_used,
+                    early_return_allowed, required, n_required, env, log, intermediate,
                 )
             }
         }
@@ -774,651 +751,137 @@ macro_rules! __export_fmi3_impl {
             unsafe { $crate::fmi3::abi::free_instance::<$m>(c) }
         }
 
-        /// FMI 3.0 `fmi3EnterInitializationMode`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3EnterInitializationMode(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            tol_defined: $crate::fmi3::abi::Boolean3,
-            tol: f64,
-            start: f64,
-            stop_defined: $crate::fmi3::abi::Boolean3,
-            stop: f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe {
-                $crate::fmi3::abi::enter_initialization_mode::<$m>(
-                    c,
-                    tol_defined,
-                    tol,
-                    start,
-                    stop_defined,
-                    stop,
-                )
-            }
-        }
-
-        $crate::__export_fmi3_impl!(@simple $m,
-            fmi3ExitInitializationMode ExitInitializationMode,
-            fmi3EnterEventMode EnterEventMode,
-            fmi3Terminate Terminate,
-            fmi3Reset Reset,
-            fmi3EnterStepMode EnterStepMode
+        $crate::__export_fmi3_impl!(@rows $m,
+            $crate::fmi3::abi::Fmi3Instance,
+            $crate::fmi3::abi::Boolean3,
+            $crate::fmi3::abi::String3,
+            $crate::fmi3::abi::ValueReference3,
+            $crate::fmi3::abi::FmuState3,
+            $crate::fmi3::state::Func3
         );
+    };
 
-        $crate::__export_fmi3_impl!(@get $m,
-            fmi3GetFloat64 get_float64 f64,
-            fmi3GetInt32 get_int32 i32,
-            fmi3GetBoolean get_boolean $crate::fmi3::abi::Boolean3,
-            fmi3GetString get_string $crate::fmi3::abi::String3
+    // The rows, with short names for the C types (I instance, B fmi3Boolean, S fmi3String,
+    // V fmi3ValueReference, X fmi3FMUState, F the function enum).
+    (@rows $m:ty, $I:ty, $B:ty, $S:ty, $V:ty, $X:ty, $F:ty) => {
+        $crate::__export_fmi3_impl!(@shims $m;
+            fmi3SetDebugLogging [""] (c: $I, on: $B, n: usize, cats: *const $S) => set_debug_logging(c, on, n, cats);
+            fmi3EnterInitializationMode [""] (c: $I, tol_defined: $B, tol: f64, start: f64, stop_defined: $B, stop: f64)
+                => enter_initialization_mode(c, tol_defined, tol, start, stop_defined, stop);
+            fmi3ExitInitializationMode [""] (c: $I) => simple(c, <$F>::ExitInitializationMode);
+            fmi3EnterEventMode [""] (c: $I) => simple(c, <$F>::EnterEventMode);
+            fmi3Terminate [""] (c: $I) => simple(c, <$F>::Terminate);
+            fmi3Reset [""] (c: $I) => simple(c, <$F>::Reset);
+            fmi3EnterStepMode [""] (c: $I) => simple(c, <$F>::EnterStepMode);
+            fmi3GetFloat64 [""] (c: $I, vr: *const $V, nvr: usize, v: *mut f64, n: usize) => get_float64(c, vr, nvr, v, n);
+            fmi3GetInt32 [""] (c: $I, vr: *const $V, nvr: usize, v: *mut i32, n: usize) => get_int32(c, vr, nvr, v, n);
+            fmi3GetBoolean [""] (c: $I, vr: *const $V, nvr: usize, v: *mut $B, n: usize) => get_boolean(c, vr, nvr, v, n);
+            fmi3GetString [""] (c: $I, vr: *const $V, nvr: usize, v: *mut $S, n: usize) => get_string(c, vr, nvr, v, n);
+            fmi3SetFloat64 [""] (c: $I, vr: *const $V, nvr: usize, v: *const f64, n: usize) => set_float64(c, vr, nvr, v, n);
+            fmi3SetInt32 [""] (c: $I, vr: *const $V, nvr: usize, v: *const i32, n: usize) => set_int32(c, vr, nvr, v, n);
+            fmi3SetBoolean [""] (c: $I, vr: *const $V, nvr: usize, v: *const $B, n: usize) => set_boolean(c, vr, nvr, v, n);
+            fmi3SetString [""] (c: $I, vr: *const $V, nvr: usize, v: *const $S, n: usize) => set_string(c, vr, nvr, v, n);
         );
-        $crate::__export_fmi3_impl!(@set $m,
-            fmi3SetFloat64 set_float64 f64,
-            fmi3SetInt32 set_int32 i32,
-            fmi3SetBoolean set_boolean $crate::fmi3::abi::Boolean3,
-            fmi3SetString set_string $crate::fmi3::abi::String3
+        $crate::__export_fmi3_impl!(@absent $m, $I, $V, $F;
+            fmi3GetFloat32 GetFloat32 *mut f32 "Float32", fmi3GetInt8 GetInt8 *mut i8 "Int8",
+            fmi3GetUInt8 GetUInt8 *mut u8 "UInt8", fmi3GetInt16 GetInt16 *mut i16 "Int16",
+            fmi3GetUInt16 GetUInt16 *mut u16 "UInt16", fmi3GetUInt32 GetUInt32 *mut u32 "UInt32",
+            fmi3GetInt64 GetInt64 *mut i64 "Int64", fmi3GetUInt64 GetUInt64 *mut u64 "UInt64",
+            fmi3SetFloat32 SetFloat32 *const f32 "Float32", fmi3SetInt8 SetInt8 *const i8 "Int8",
+            fmi3SetUInt8 SetUInt8 *const u8 "UInt8", fmi3SetInt16 SetInt16 *const i16 "Int16",
+            fmi3SetUInt16 SetUInt16 *const u16 "UInt16", fmi3SetUInt32 SetUInt32 *const u32 "UInt32",
+            fmi3SetInt64 SetInt64 *const i64 "Int64", fmi3SetUInt64 SetUInt64 *const u64 "UInt64"
         );
-        $crate::__export_fmi3_impl!(@absent_get $m,
-            fmi3GetFloat32 GetFloat32 f32 "Float32",
-            fmi3GetInt8 GetInt8 i8 "Int8",
-            fmi3GetUInt8 GetUInt8 u8 "UInt8",
-            fmi3GetInt16 GetInt16 i16 "Int16",
-            fmi3GetUInt16 GetUInt16 u16 "UInt16",
-            fmi3GetUInt32 GetUInt32 u32 "UInt32",
-            fmi3GetInt64 GetInt64 i64 "Int64",
-            fmi3GetUInt64 GetUInt64 u64 "UInt64"
+        $crate::__export_fmi3_impl!(@shims $m;
+            fmi3GetBinary [" (no Binary variables)"] (c: $I, vr: *const $V, nvr: usize, _sizes: *mut usize, _v: *mut *const u8, n: usize)
+                => absent_type(c, <$F>::GetBinary, "Binary", vr, nvr, n);
+            fmi3SetBinary [" (no Binary variables)"] (c: $I, vr: *const $V, nvr: usize, _sizes: *const usize, _v: *const *const u8, n: usize)
+                => absent_type(c, <$F>::SetBinary, "Binary", vr, nvr, n);
+            fmi3GetClock [""] (c: $I, vr: *const $V, nvr: usize, v: *mut $B) => get_clock(c, vr, nvr, v);
+            fmi3SetClock [""] (c: $I, vr: *const $V, nvr: usize, v: *const $B) => set_clock(c, vr, nvr, v);
+            fmi3GetNumberOfVariableDependencies [" (not provided)"] (c: $I, _vr: $V, _n: *mut usize)
+                => unsupported(c, <$F>::GetNumberOfVariableDependencies);
+            fmi3GetVariableDependencies [" (not provided)"] (c: $I, _dependent: $V, _element_indices_of_dependent: *mut usize,
+                _independents: *mut $V, _element_indices_of_independents: *mut usize, _kinds: *mut ::std::ffi::c_int, _n: usize)
+                => unsupported(c, <$F>::GetVariableDependencies);
+            fmi3GetFMUState [""] (c: $I, s: *mut $X) => get_fmu_state(c, s);
+            fmi3SetFMUState [""] (c: $I, s: $X) => set_fmu_state(c, s);
+            fmi3FreeFMUState [""] (c: $I, s: *mut $X) => free_fmu_state(c, s);
+            fmi3SerializedFMUStateSize [""] (c: $I, s: $X, size: *mut usize) => serialized_fmu_state_size(c, s, size);
+            fmi3SerializeFMUState [""] (c: $I, s: $X, out: *mut u8, size: usize) => serialize_fmu_state(c, s, out, size);
+            fmi3DeserializeFMUState [""] (c: $I, bytes: *const u8, size: usize, s: *mut $X) => deserialize_fmu_state(c, bytes, size, s);
+            fmi3GetDirectionalDerivative [" (not provided)"] (c: $I, _unknowns: *const $V, _n_unknowns: usize, _knowns: *const $V,
+                _n_knowns: usize, _seed: *const f64, _n_seed: usize, _sensitivity: *mut f64, _n_sensitivity: usize)
+                => unsupported(c, <$F>::GetDirectionalDerivative);
+            fmi3GetAdjointDerivative [" (not provided)"] (c: $I, _unknowns: *const $V, _n_unknowns: usize, _knowns: *const $V,
+                _n_knowns: usize, _seed: *const f64, _n_seed: usize, _sensitivity: *mut f64, _n_sensitivity: usize)
+                => unsupported(c, <$F>::GetAdjointDerivative);
+            fmi3EnterConfigurationMode [" (not supported)"] (c: $I) => unsupported(c, <$F>::EnterConfigurationMode);
+            fmi3ExitConfigurationMode [" (not supported)"] (c: $I) => unsupported(c, <$F>::ExitConfigurationMode);
+            fmi3EvaluateDiscreteStates [" (not supported)"] (c: $I) => unsupported(c, <$F>::EvaluateDiscreteStates);
+            fmi3EnterContinuousTimeMode [" (not supported)"] (c: $I) => unsupported(c, <$F>::EnterContinuousTimeMode);
+            fmi3GetIntervalDecimal [""] (c: $I, vr: *const $V, nvr: usize, intervals: *mut f64, qualifiers: *mut ::std::ffi::c_int)
+                => get_interval_decimal(c, vr, nvr, intervals, qualifiers);
+            fmi3GetIntervalFraction [" (`supportsFraction = false`)"] (c: $I, _vr: *const $V, _nvr: usize, _counters: *mut u64,
+                _resolutions: *mut u64, _qualifiers: *mut ::std::ffi::c_int) => fraction(c, <$F>::GetIntervalFraction);
+            fmi3GetShiftDecimal [""] (c: $I, vr: *const $V, nvr: usize, shifts: *mut f64) => get_shift_decimal(c, vr, nvr, shifts);
+            fmi3GetShiftFraction [" (`supportsFraction = false`)"] (c: $I, _vr: *const $V, _nvr: usize, _counters: *mut u64,
+                _resolutions: *mut u64) => fraction(c, <$F>::GetShiftFraction);
+            fmi3SetIntervalDecimal [" (only the model's own interval is accepted)"] (c: $I, vr: *const $V, nvr: usize, v: *const f64)
+                => set_interval_or_shift(c, false, vr, nvr, v);
+            fmi3SetIntervalFraction [" (`supportsFraction = false`)"] (c: $I, _vr: *const $V, _nvr: usize, _counters: *const u64,
+                _resolutions: *const u64) => fraction(c, <$F>::SetIntervalFraction);
+            fmi3SetShiftDecimal [" (only shift 0 is accepted)"] (c: $I, vr: *const $V, nvr: usize, v: *const f64)
+                => set_interval_or_shift(c, true, vr, nvr, v);
+            fmi3SetShiftFraction [" (`supportsFraction = false`)"] (c: $I, _vr: *const $V, _nvr: usize, _counters: *const u64,
+                _resolutions: *const u64) => fraction(c, <$F>::SetShiftFraction);
+            fmi3UpdateDiscreteStates [""] (c: $I, need_update: *mut $B, terminate: *mut $B, nominals_changed: *mut $B,
+                values_changed: *mut $B, next_defined: *mut $B, next_time: *mut f64)
+                => update_discrete_states(c, need_update, terminate, nominals_changed, values_changed, next_defined, next_time);
+            fmi3CompletedIntegratorStep [" (Model Exchange: not supported)"] (c: $I, _no_set_prior: $B, _enter_event_mode: *mut $B,
+                _terminate: *mut $B) => unsupported(c, <$F>::CompletedIntegratorStep);
+            fmi3SetTime [" (Model Exchange: not supported)"] (c: $I, _time: f64) => unsupported(c, <$F>::SetTime);
+            fmi3SetContinuousStates [" (Model Exchange: not supported)"] (c: $I, _x: *const f64, _n: usize)
+                => unsupported(c, <$F>::SetContinuousStates);
+            fmi3GetContinuousStateDerivatives [" (Model Exchange: not supported)"] (c: $I, _v: *mut f64, _n: usize)
+                => unsupported(c, <$F>::GetContinuousStateDerivatives);
+            fmi3GetEventIndicators [" (Model Exchange: not supported)"] (c: $I, _v: *mut f64, _n: usize)
+                => unsupported(c, <$F>::GetEventIndicators);
+            fmi3GetContinuousStates [" (Model Exchange: not supported)"] (c: $I, _v: *mut f64, _n: usize)
+                => unsupported(c, <$F>::GetContinuousStates);
+            fmi3GetNominalsOfContinuousStates [" (Model Exchange: not supported)"] (c: $I, _v: *mut f64, _n: usize)
+                => unsupported(c, <$F>::GetNominalsOfContinuousStates);
+            fmi3GetNumberOfEventIndicators [" (Model Exchange: not supported)"] (c: $I, _n: *mut usize)
+                => unsupported(c, <$F>::GetNumberOfEventIndicators);
+            fmi3GetNumberOfContinuousStates [" (Model Exchange: not supported)"] (c: $I, _n: *mut usize)
+                => unsupported(c, <$F>::GetNumberOfContinuousStates);
+            fmi3GetOutputDerivatives [" (not provided)"] (c: $I, _vr: *const $V, _nvr: usize, _orders: *const i32, _v: *mut f64, _n: usize)
+                => unsupported(c, <$F>::GetOutputDerivatives);
+            fmi3DoStep [""] (c: $I, t: f64, h: f64, no_set_prior: $B, event_handling_needed: *mut $B, terminate: *mut $B,
+                early_return: *mut $B, last_successful_time: *mut f64)
+                => do_step(c, t, h, no_set_prior, event_handling_needed, terminate, early_return, last_successful_time);
+            fmi3ActivateModelPartition [""] (c: $I, clock: $V, t: f64) => activate_model_partition(c, clock, t);
         );
-        $crate::__export_fmi3_impl!(@absent_set $m,
-            fmi3SetFloat32 SetFloat32 f32 "Float32",
-            fmi3SetInt8 SetInt8 i8 "Int8",
-            fmi3SetUInt8 SetUInt8 u8 "UInt8",
-            fmi3SetInt16 SetInt16 i16 "Int16",
-            fmi3SetUInt16 SetUInt16 u16 "UInt16",
-            fmi3SetUInt32 SetUInt32 u32 "UInt32",
-            fmi3SetInt64 SetInt64 i64 "Int64",
-            fmi3SetUInt64 SetUInt64 u64 "UInt64"
-        );
-
-        /// FMI 3.0 `fmi3GetBinary` (no Binary variables).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetBinary(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            _sizes: *mut usize,
-            _values: *mut *const u8,
-            n: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::absent_type::<$m>(c, $crate::fmi3::state::Func3::GetBinary, "Binary", vr, nvr, n) }
-        }
-
-        /// FMI 3.0 `fmi3SetBinary` (no Binary variables).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetBinary(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            _sizes: *const usize,
-            _values: *const *const u8,
-            n: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::absent_type::<$m>(c, $crate::fmi3::state::Func3::SetBinary, "Binary", vr, nvr, n) }
-        }
-
-        /// FMI 3.0 `fmi3GetClock`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetClock(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            values: *mut $crate::fmi3::abi::Boolean3,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::get_clock::<$m>(c, vr, nvr, values) }
-        }
-
-        /// FMI 3.0 `fmi3SetClock`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetClock(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            values: *const $crate::fmi3::abi::Boolean3,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::set_clock::<$m>(c, vr, nvr, values) }
-        }
-
-        /// FMI 3.0 `fmi3GetNumberOfVariableDependencies` (not provided).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetNumberOfVariableDependencies(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: $crate::fmi3::abi::ValueReference3,
-            _n: *mut usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::GetNumberOfVariableDependencies) }
-        }
-
-        /// FMI 3.0 `fmi3GetVariableDependencies` (not provided).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetVariableDependencies(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _dependent: $crate::fmi3::abi::ValueReference3,
-            _element_indices_of_dependent: *mut usize,
-            _independents: *mut $crate::fmi3::abi::ValueReference3,
-            _element_indices_of_independents: *mut usize,
-            _kinds: *mut ::std::ffi::c_int,
-            _n: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::GetVariableDependencies) }
-        }
-
-        /// FMI 3.0 `fmi3GetFMUState`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetFMUState(c: $crate::fmi3::abi::Fmi3Instance, s: *mut $crate::fmi3::abi::FmuState3) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::get_fmu_state::<$m>(c, s) }
-        }
-
-        /// FMI 3.0 `fmi3SetFMUState`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetFMUState(c: $crate::fmi3::abi::Fmi3Instance, s: $crate::fmi3::abi::FmuState3) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::set_fmu_state::<$m>(c, s) }
-        }
-
-        /// FMI 3.0 `fmi3FreeFMUState`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3FreeFMUState(c: $crate::fmi3::abi::Fmi3Instance, s: *mut $crate::fmi3::abi::FmuState3) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::free_fmu_state::<$m>(c, s) }
-        }
-
-        /// FMI 3.0 `fmi3SerializedFMUStateSize`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            s: $crate::fmi3::abi::FmuState3,
-            size: *mut usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::serialized_fmu_state_size::<$m>(c, s, size) }
-        }
-
-        /// FMI 3.0 `fmi3SerializeFMUState`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SerializeFMUState(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            s: $crate::fmi3::abi::FmuState3,
-            out: *mut u8,
-            size: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::serialize_fmu_state::<$m>(c, s, out, size) }
-        }
-
-        /// FMI 3.0 `fmi3DeserializeFMUState`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3DeserializeFMUState(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            bytes: *const u8,
-            size: usize,
-            s: *mut $crate::fmi3::abi::FmuState3,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::deserialize_fmu_state::<$m>(c, bytes, size, s) }
-        }
-
-        $crate::__export_fmi3_impl!(@derivative $m,
-            fmi3GetDirectionalDerivative GetDirectionalDerivative,
-            fmi3GetAdjointDerivative GetAdjointDerivative
-        );
-
-        $crate::__export_fmi3_impl!(@unsupported0 $m,
-            fmi3EnterConfigurationMode EnterConfigurationMode,
-            fmi3ExitConfigurationMode ExitConfigurationMode,
-            fmi3EvaluateDiscreteStates EvaluateDiscreteStates,
-            fmi3EnterContinuousTimeMode EnterContinuousTimeMode
-        );
-
-        /// FMI 3.0 `fmi3GetIntervalDecimal`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetIntervalDecimal(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            intervals: *mut f64,
-            qualifiers: *mut ::std::ffi::c_int,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::get_interval_decimal::<$m>(c, vr, nvr, intervals, qualifiers) }
-        }
-
-        /// FMI 3.0 `fmi3GetIntervalFraction` (`supportsFraction = false`).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetIntervalFraction(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: *const $crate::fmi3::abi::ValueReference3,
-            _nvr: usize,
-            _counters: *mut u64,
-            _resolutions: *mut u64,
-            _qualifiers: *mut ::std::ffi::c_int,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::fraction::<$m>(c, $crate::fmi3::state::Func3::GetIntervalFraction) }
-        }
-
-        /// FMI 3.0 `fmi3GetShiftDecimal`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetShiftDecimal(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            shifts: *mut f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::get_shift_decimal::<$m>(c, vr, nvr, shifts) }
-        }
-
-        /// FMI 3.0 `fmi3GetShiftFraction` (`supportsFraction = false`).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetShiftFraction(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: *const $crate::fmi3::abi::ValueReference3,
-            _nvr: usize,
-            _counters: *mut u64,
-            _resolutions: *mut u64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::fraction::<$m>(c, $crate::fmi3::state::Func3::GetShiftFraction) }
-        }
-
-        /// FMI 3.0 `fmi3SetIntervalDecimal` (only the model's own interval is accepted).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetIntervalDecimal(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            intervals: *const f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::set_interval_or_shift::<$m>(c, false, vr, nvr, intervals) }
-        }
-
-        /// FMI 3.0 `fmi3SetIntervalFraction` (`supportsFraction = false`).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetIntervalFraction(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: *const $crate::fmi3::abi::ValueReference3,
-            _nvr: usize,
-            _counters: *const u64,
-            _resolutions: *const u64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::fraction::<$m>(c, $crate::fmi3::state::Func3::SetIntervalFraction) }
-        }
-
-        /// FMI 3.0 `fmi3SetShiftDecimal` (only shift 0 is accepted).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetShiftDecimal(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            vr: *const $crate::fmi3::abi::ValueReference3,
-            nvr: usize,
-            shifts: *const f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::set_interval_or_shift::<$m>(c, true, vr, nvr, shifts) }
-        }
-
-        /// FMI 3.0 `fmi3SetShiftFraction` (`supportsFraction = false`).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetShiftFraction(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: *const $crate::fmi3::abi::ValueReference3,
-            _nvr: usize,
-            _counters: *const u64,
-            _resolutions: *const u64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::fraction::<$m>(c, $crate::fmi3::state::Func3::SetShiftFraction) }
-        }
-
-        /// FMI 3.0 `fmi3UpdateDiscreteStates`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            need_update: *mut $crate::fmi3::abi::Boolean3,
-            terminate: *mut $crate::fmi3::abi::Boolean3,
-            nominals_changed: *mut $crate::fmi3::abi::Boolean3,
-            values_changed: *mut $crate::fmi3::abi::Boolean3,
-            next_defined: *mut $crate::fmi3::abi::Boolean3,
-            next_time: *mut f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe {
-                $crate::fmi3::abi::update_discrete_states::<$m>(
-                    c,
-                    need_update,
-                    terminate,
-                    nominals_changed,
-                    values_changed,
-                    next_defined,
-                    next_time,
-                )
-            }
-        }
-
-        /// FMI 3.0 `fmi3CompletedIntegratorStep` (Model Exchange: not supported).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _no_set_prior: $crate::fmi3::abi::Boolean3,
-            _enter_event_mode: *mut $crate::fmi3::abi::Boolean3,
-            _terminate: *mut $crate::fmi3::abi::Boolean3,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::CompletedIntegratorStep) }
-        }
-
-        /// FMI 3.0 `fmi3SetTime` (Model Exchange: not supported).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetTime(c: $crate::fmi3::abi::Fmi3Instance, _time: f64) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::SetTime) }
-        }
-
-        /// FMI 3.0 `fmi3SetContinuousStates` (Model Exchange: not supported).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3SetContinuousStates(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _x: *const f64,
-            _n: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::SetContinuousStates) }
-        }
-
-        $crate::__export_fmi3_impl!(@me_array $m,
-            fmi3GetContinuousStateDerivatives GetContinuousStateDerivatives,
-            fmi3GetEventIndicators GetEventIndicators,
-            fmi3GetContinuousStates GetContinuousStates,
-            fmi3GetNominalsOfContinuousStates GetNominalsOfContinuousStates
-        );
-
-        /// FMI 3.0 `fmi3GetNumberOfEventIndicators` (Model Exchange: not supported).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(c: $crate::fmi3::abi::Fmi3Instance, _n: *mut usize) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::GetNumberOfEventIndicators) }
-        }
-
-        /// FMI 3.0 `fmi3GetNumberOfContinuousStates` (Model Exchange: not supported).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(c: $crate::fmi3::abi::Fmi3Instance, _n: *mut usize) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::GetNumberOfContinuousStates) }
-        }
-
-        /// FMI 3.0 `fmi3GetOutputDerivatives` (not provided).
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3GetOutputDerivatives(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            _vr: *const $crate::fmi3::abi::ValueReference3,
-            _nvr: usize,
-            _orders: *const i32,
-            _values: *mut f64,
-            _n: usize,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::GetOutputDerivatives) }
-        }
-
-        /// FMI 3.0 `fmi3DoStep`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3DoStep(
-            c: $crate::fmi3::abi::Fmi3Instance,
-            t: f64,
-            h: f64,
-            no_set_prior: $crate::fmi3::abi::Boolean3,
-            event_handling_needed: *mut $crate::fmi3::abi::Boolean3,
-            terminate: *mut $crate::fmi3::abi::Boolean3,
-            early_return: *mut $crate::fmi3::abi::Boolean3,
-            last_successful_time: *mut f64,
-        ) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe {
-                $crate::fmi3::abi::do_step::<$m>(
-                    c,
-                    t,
-                    h,
-                    no_set_prior,
-                    event_handling_needed,
-                    terminate,
-                    early_return,
-                    last_successful_time,
-                )
-            }
-        }
-
-        /// FMI 3.0 `fmi3ActivateModelPartition`.
-        ///
-        /// # Safety
-        /// Pointers as the FMI 3.0 standard requires.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi3ActivateModelPartition(c: $crate::fmi3::abi::Fmi3Instance, clock: $crate::fmi3::abi::ValueReference3, t: f64) -> $crate::fmi3::abi::StatusCode3 {
-            unsafe { $crate::fmi3::abi::activate_model_partition::<$m>(c, clock, t) }
-        }
     };
 
-    (@simple $m:ty, $($name:ident $f:ident),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "`.")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(c: $crate::fmi3::abi::Fmi3Instance) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::simple::<$m>(c, $crate::fmi3::state::Func3::$f) }
-            }
-        )*
+    // A getter or setter of a type the FMU has no variable of (the values never touched).
+    (@absent $m:ty, $I:ty, $V:ty, $F:ty; $($name:ident $f:ident *$p:tt $t:ident $tn:literal),*) => {
+        $crate::__export_fmi3_impl!(@shims $m; $(
+            $name [" (no ", $tn, " variables)"] (c: $I, vr: *const $V, nvr: usize, _v: *$p $t, n: usize)
+                => absent_type(c, <$F>::$f, $tn, vr, nvr, n);
+        )*);
     };
 
-    (@unsupported0 $m:ty, $($name:ident $f:ident),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "` (not supported).")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(c: $crate::fmi3::abi::Fmi3Instance) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::$f) }
-            }
-        )*
-    };
-
-    (@me_array $m:ty, $($name:ident $f:ident),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "` (Model Exchange: not supported).")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                _values: *mut f64,
-                _n: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::$f) }
-            }
-        )*
-    };
-
-    (@derivative $m:ty, $($name:ident $f:ident),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "` (not provided).")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            #[allow(clippy::too_many_arguments)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                _unknowns: *const u32,
-                _n_unknowns: usize,
-                _knowns: *const u32,
-                _n_knowns: usize,
-                _seed: *const f64,
-                _n_seed: usize,
-                _sensitivity: *mut f64,
-                _n_sensitivity: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::unsupported::<$m>(c, $crate::fmi3::state::Func3::$f) }
-            }
-        )*
-    };
-
-    (@get $m:ty, $($name:ident $body:ident $t:ty),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "`.")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                vr: *const $crate::fmi3::abi::ValueReference3,
-                nvr: usize,
-                values: *mut $t,
-                n: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::$body::<$m>(c, vr, nvr, values, n) }
-            }
-        )*
-    };
-
-    (@set $m:ty, $($name:ident $body:ident $t:ty),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "`.")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                vr: *const $crate::fmi3::abi::ValueReference3,
-                nvr: usize,
-                values: *const $t,
-                n: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe { $crate::fmi3::abi::$body::<$m>(c, vr, nvr, values, n) }
-            }
-        )*
-    };
-
-    (@absent_get $m:ty, $($name:ident $f:ident $t:ident $tn:literal),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "` (no ", $tn, " variables).")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                vr: *const $crate::fmi3::abi::ValueReference3,
-                nvr: usize,
-                _values: *mut $t,
-                n: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe {
-                    $crate::fmi3::abi::absent_type::<$m>(
-                        c, $crate::fmi3::state::Func3::$f, $tn, vr, nvr, n,
-                    )
-                }
-            }
-        )*
-    };
-
-    (@absent_set $m:ty, $($name:ident $f:ident $t:ident $tn:literal),*) => {
-        $(
-            #[doc = concat!("FMI 3.0 `", stringify!($name), "` (no ", $tn, " variables).")]
-            ///
-            /// # Safety
-            /// Pointers as the FMI 3.0 standard requires.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn $name(
-                c: $crate::fmi3::abi::Fmi3Instance,
-                vr: *const $crate::fmi3::abi::ValueReference3,
-                nvr: usize,
-                _values: *const $t,
-                n: usize,
-            ) -> $crate::fmi3::abi::StatusCode3 {
-                unsafe {
-                    $crate::fmi3::abi::absent_type::<$m>(
-                        c, $crate::fmi3::state::Func3::$f, $tn, vr, nvr, n,
-                    )
-                }
-            }
-        )*
-    };
+    // One `extern "C"` shim per row: `name "doc" (C parameters) => body(arguments);`.
+    (@shims $m:ty; $($name:ident [$($doc:tt)*] ($($arg:ident: $t:ty),*) => $body:ident($($call:expr),*);)*) => {$(
+        #[doc = concat!("FMI 3.0 `", stringify!($name), "`", $($doc)*, ".")]
+        ///
+        /// # Safety
+        /// Pointers as the FMI 3.0 standard requires.
+        #[unsafe(no_mangle)]
+        #[allow(clippy::too_many_arguments)]
+        pub unsafe extern "C" fn $name($($arg: $t),*) -> $crate::fmi3::abi::StatusCode3 {
+            unsafe { $crate::fmi3::abi::$body::<$m>($($call),*) }
+        }
+    )*};
 }
