@@ -734,26 +734,6 @@ impl<M: Model> Instance<M> {
         self.set_values(f, BaseType::String, vr, Some(&strs), n, rules)
     }
 
-    // ---------------------------------------------------------------- FMU state
-
-    /// The serialized form of `s` (see [`crate::envelope`]).
-    fn serialize_snapshot(&self, s: &Snapshot<M>) -> Vec<u8> {
-        let mut payload = Vec::new();
-        s.model.serialize(&mut payload);
-        envelope::encode(&self.desc().guid, &s.layer, &payload)
-    }
-
-    /// Parse a serialized state; nothing is modified.
-    fn deserialize_snapshot(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        let (layer, payload) = envelope::decode(bytes, &self.desc().guid)?;
-        let model = self
-            .core
-            .model
-            .deserialize(payload)
-            .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
-        Ok(Snapshot { model, layer })
-    }
-
     // ---------------------------------------------------------------- status
 
     /// `fmi2GetStatus`: nothing is pending in a synchronous slave.
@@ -862,11 +842,21 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
         self.layer = s.layer;
     }
 
+    /// The serialized form of `s` (see [`crate::envelope`]).
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        self.serialize_snapshot(s)
+        let mut payload = Vec::new();
+        s.model.serialize(&mut payload);
+        envelope::encode(&self.desc().guid, &s.layer, &payload)
     }
 
+    /// Parse a serialized state; nothing is modified.
     fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        self.deserialize_snapshot(bytes)
+        let (layer, payload) = envelope::decode(bytes, &self.desc().guid)?;
+        let model = self
+            .core
+            .model
+            .deserialize(payload)
+            .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
+        Ok(Snapshot { model, layer })
     }
 }

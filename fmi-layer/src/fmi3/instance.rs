@@ -1188,109 +1188,6 @@ impl<M: Model> Instance<M> {
             }
         }
     }
-
-    // ---------------------------------------------------------------- FMU state
-
-    /// The serialized form of `s`: the shared envelope ([`crate::envelope`]) with the
-    /// instantiation token in its GUID field, the FMI 2.0-level state there, and a payload
-    /// of the FMI 3.0 layer fields ([`LAYER3_MAGIC`], state, interface, clocks) followed by
-    /// the model's own serialization.
-    fn serialize_snapshot(&self, s: &Snapshot<M>) -> Vec<u8> {
-        let mut payload = Vec::new();
-        payload.extend_from_slice(&LAYER3_MAGIC);
-        put_u8(&mut payload, s.layer.state.code());
-        put_u8(&mut payload, self.kind.code());
-        put_u32(&mut payload, s.layer.clocks.len() as u32);
-        for c in &s.layer.clocks {
-            put_u8(&mut payload, u8::from(c.active));
-            put_u8(&mut payload, u8::from(c.ticked));
-            put_u8(&mut payload, u8::from(c.reported.is_some()));
-            put_f64(&mut payload, f64::from_bits(c.reported.unwrap_or(0)));
-        }
-        s.model.serialize(&mut payload);
-        let layer = LayerState {
-            state: coarse(s.layer.state),
-            start_time: s.layer.start_time,
-            stop_time: s.layer.stop_time,
-        };
-        envelope::encode(&self.vars.instantiation_token, &layer, &payload)
-    }
-
-    /// Parse a serialized state; nothing is modified.
-    fn deserialize_snapshot(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        let (outer, payload) = envelope::decode(bytes, &self.vars.instantiation_token)?;
-        let mut r = Reader::new(payload);
-        if r.take(4, "FMI 3.0 layer magic")? != LAYER3_MAGIC {
-            return Err("corrupted FMU state: no FMI 3.0 layer fields".to_string());
-        }
-        let code = r.u8("FMI 3.0 state")?;
-        let state = State3::from_code(code)
-            .ok_or_else(|| format!("corrupted FMU state: invalid FMI 3.0 state code {code}"))?;
-        if coarse(state) != outer.state {
-            return Err(format!(
-                "corrupted FMU state: FMI 3.0 state {state} does not match the envelope's {}",
-                outer.state.name()
-            ));
-        }
-        let kind = r.u8("interface")?;
-        if kind != self.kind.code() {
-            return Err(format!(
-                "the FMU state was taken from an instance of another interface (code {kind}); this instance is {}",
-                self.kind.name()
-            ));
-        }
-        if !self.kind.reaches(state) {
-            return Err(format!(
-                "corrupted FMU state: state {state} is not reachable by a {} instance",
-                self.kind.name()
-            ));
-        }
-        let n = r.u32("clock count")? as usize;
-        if n != M::CLOCKS.len() {
-            return Err(format!(
-                "corrupted FMU state: {n} clocks, the model has {}",
-                M::CLOCKS.len()
-            ));
-        }
-        let mut clocks = Vec::with_capacity(n);
-        for _ in 0..n {
-            let active = r.bool("clock active")?;
-            let ticked = r.bool("clock ticked")?;
-            let reported = r.bool("clock interval reported")?;
-            let bits = r.f64("clock interval")?.to_bits();
-            if !reported && bits != 0 {
-                return Err(
-                    "corrupted FMU state: a clock interval stored but marked unreported"
-                        .to_string(),
-                );
-            }
-            if (active || ticked) && state != State3::EventMode {
-                return Err(format!(
-                    "corrupted FMU state: a clock marked active or ticked in state {state}"
-                ));
-            }
-            clocks.push(ClockRt {
-                active,
-                ticked,
-                reported: reported.then_some(bits),
-            });
-        }
-        let rest = &payload[r.position()..];
-        let model = self
-            .core
-            .model
-            .deserialize(rest)
-            .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
-        Ok(Snapshot {
-            model,
-            layer: Layer3 {
-                state,
-                start_time: outer.start_time,
-                stop_time: outer.stop_time,
-                clocks,
-            },
-        })
-    }
 }
 
 /// First bytes of the FMI 3.0 layer fields inside the envelope's payload.
@@ -1384,11 +1281,104 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
         self.layer = s.layer.clone();
     }
 
+    /// The serialized form of `s`: the shared envelope ([`crate::envelope`]) with the
+    /// instantiation token in its GUID field, the FMI 2.0-level state there, and a payload
+    /// of the FMI 3.0 layer fields ([`LAYER3_MAGIC`], state, interface, clocks) followed by
+    /// the model's own serialization.
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        self.serialize_snapshot(s)
+        let mut payload = Vec::new();
+        payload.extend_from_slice(&LAYER3_MAGIC);
+        put_u8(&mut payload, s.layer.state.code());
+        put_u8(&mut payload, self.kind.code());
+        put_u32(&mut payload, s.layer.clocks.len() as u32);
+        for c in &s.layer.clocks {
+            put_u8(&mut payload, u8::from(c.active));
+            put_u8(&mut payload, u8::from(c.ticked));
+            put_u8(&mut payload, u8::from(c.reported.is_some()));
+            put_f64(&mut payload, f64::from_bits(c.reported.unwrap_or(0)));
+        }
+        s.model.serialize(&mut payload);
+        let layer = LayerState {
+            state: coarse(s.layer.state),
+            start_time: s.layer.start_time,
+            stop_time: s.layer.stop_time,
+        };
+        envelope::encode(&self.vars.instantiation_token, &layer, &payload)
     }
 
+    /// Parse a serialized state; nothing is modified.
     fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        self.deserialize_snapshot(bytes)
+        let (outer, payload) = envelope::decode(bytes, &self.vars.instantiation_token)?;
+        let mut r = Reader::new(payload);
+        if r.take(4, "FMI 3.0 layer magic")? != LAYER3_MAGIC {
+            return Err("corrupted FMU state: no FMI 3.0 layer fields".to_string());
+        }
+        let code = r.u8("FMI 3.0 state")?;
+        let state = State3::from_code(code)
+            .ok_or_else(|| format!("corrupted FMU state: invalid FMI 3.0 state code {code}"))?;
+        if coarse(state) != outer.state {
+            return Err(format!(
+                "corrupted FMU state: FMI 3.0 state {state} does not match the envelope's {}",
+                outer.state.name()
+            ));
+        }
+        let kind = r.u8("interface")?;
+        if kind != self.kind.code() {
+            return Err(format!(
+                "the FMU state was taken from an instance of another interface (code {kind}); this instance is {}",
+                self.kind.name()
+            ));
+        }
+        if !self.kind.reaches(state) {
+            return Err(format!(
+                "corrupted FMU state: state {state} is not reachable by a {} instance",
+                self.kind.name()
+            ));
+        }
+        let n = r.u32("clock count")? as usize;
+        if n != M::CLOCKS.len() {
+            return Err(format!(
+                "corrupted FMU state: {n} clocks, the model has {}",
+                M::CLOCKS.len()
+            ));
+        }
+        let mut clocks = Vec::with_capacity(n);
+        for _ in 0..n {
+            let active = r.bool("clock active")?;
+            let ticked = r.bool("clock ticked")?;
+            let reported = r.bool("clock interval reported")?;
+            let bits = r.f64("clock interval")?.to_bits();
+            if !reported && bits != 0 {
+                return Err(
+                    "corrupted FMU state: a clock interval stored but marked unreported"
+                        .to_string(),
+                );
+            }
+            if (active || ticked) && state != State3::EventMode {
+                return Err(format!(
+                    "corrupted FMU state: a clock marked active or ticked in state {state}"
+                ));
+            }
+            clocks.push(ClockRt {
+                active,
+                ticked,
+                reported: reported.then_some(bits),
+            });
+        }
+        let rest = &payload[r.position()..];
+        let model = self
+            .core
+            .model
+            .deserialize(rest)
+            .map_err(|e| format!("the model refused the FMU state payload: {e}"))?;
+        Ok(Snapshot {
+            model,
+            layer: Layer3 {
+                state,
+                start_time: outer.start_time,
+                stop_time: outer.stop_time,
+                clocks,
+            },
+        })
     }
 }
