@@ -4,7 +4,7 @@
 //! `fmi2CallbackLogger`, FMI 3: `fmi3LogMessageCallback`), so this module knows no C ABI.
 //!
 //! The one difference between the versions is whether errors are filtered
-//! ([`Errors`]): FMI 2.0 forwards every error and fatal error to the host; FMI 3.0
+//! (`Errors`): FMI 2.0 forwards every error and fatal error to the host; FMI 3.0
 //! (section 2.3.1) says the callback "must only be called for log categories that were
 //! enabled", and with `loggingOn = fmi3False` not at all, so `logStatusError` must be
 //! enabled (it is, with `loggingOn = fmi3True`) for the reasons of an `fmi3Error` to

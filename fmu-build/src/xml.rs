@@ -138,7 +138,7 @@ pub fn validate(md: &ModelDescription) -> Result<(), String> {
 }
 
 /// Writes `modelDescription.xml` for `md` (after [`validate`]): the one writer
-/// ([`write_document`]) with FMI 2.0's [`Parts`].
+/// (`write_document`) with FMI 2.0's `Parts`.
 pub fn model_description_xml(md: &ModelDescription) -> Result<String, String> {
     validate(md)?;
     let c = md.capabilities;

@@ -188,7 +188,7 @@ fn flag(b: bool) -> String {
 }
 
 /// Writes the FMI 3.0 `modelDescription.xml` (after [`validate`]): the one writer
-/// ([`crate::xml::write_document`]) with FMI 3.0's [`Parts`].
+/// (`crate::xml::write_document`) with FMI 3.0's `Parts`.
 pub fn model_description_xml(
     md: &ModelDescription,
     d: &Fmi3Description,
