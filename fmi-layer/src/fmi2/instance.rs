@@ -600,9 +600,11 @@ impl<M: Model> Instance<M> {
         Ok(slot.element)
     }
 
-    /// The two-phase setter ([`Rules::set`]) after every value reference is resolved
-    /// (known, settable now). A short call (the usual case in a cycle: the inputs) keeps
-    /// its elements in a stack array, a longer one in the instance's scratch vector.
+    /// The two-phase setter ([`Rules`]): every value reference resolved (known, settable
+    /// now) and its value checked, then the whole call, then all applied. A short call
+    /// (the usual case in a cycle: the inputs) resolves and checks each value in one pass
+    /// and keeps its elements in a stack array; a longer one resolves into the instance's
+    /// scratch vector first ([`Rules::set`]).
     #[inline]
     fn set_values<T: Copy + std::fmt::Debug, L, C, B, A>(
         &mut self,
@@ -627,21 +629,61 @@ impl<M: Model> Instance<M> {
         };
         let k = vr.len().min(values.len());
         let (vr, values) = (&vr[..k], &values[..k]);
+        if k > SHORT_CALL {
+            return self.set_long(func, base, vr, values, rules);
+        }
         let table = self.index.table(base);
-        let mut short = [Element::default(); SHORT_CALL];
-        let mut long = Vec::new();
-        let elements: &mut [Element] = if k <= SHORT_CALL {
-            &mut short[..k]
-        } else {
-            long = std::mem::take(&mut self.scratch);
-            long.clear();
-            long.resize(k, Element::default());
-            &mut long
-        };
+        let state = u16::from(self.layer.state.bit());
+        let mut keys = [0u32; SHORT_CALL];
+        let mut whole_call = false;
+        for ((key, &r), &v) in keys.iter_mut().zip(vr).zip(values) {
+            let Some(slot) = table.get(r) else {
+                return self.unknown_vr(func, base, r);
+            };
+            if slot.settable & state == 0 {
+                return self.not_settable(func, *slot, r);
+            }
+            let model = &self.core.model;
+            if let Err(why) = rules.check(model, slot.element, v, || {
+                what(model.description(), table, r)
+            }) {
+                return self.fail(func, &why);
+            }
+            whole_call |= slot.element.whole_call;
+            *key = slot.element.key;
+        }
+        if whole_call && let Err(why) = rules.check_call(&self.core.model, &[], vr, values, true) {
+            return self.fail(func, &why);
+        }
+        for ((&key, &r), &v) in keys.iter().zip(vr).zip(values) {
+            rules.apply_one(&mut self.core.model, key, r, v);
+        }
+        Status::Ok
+    }
+
+    /// [`Instance::set_values`] of more than [`SHORT_CALL`] values, out of line.
+    #[inline(never)]
+    fn set_long<T: Copy + std::fmt::Debug, L, C, B, A>(
+        &mut self,
+        func: Func,
+        base: BaseType,
+        vr: &[u32],
+        values: &[T],
+        rules: Rules<L, C, B, A>,
+    ) -> Status
+    where
+        L: Fn(T) -> Option<&'static str>,
+        C: Fn(&M, u32, u32, T) -> Result<(), String>,
+        B: Fn(&M, &[u32], &[T]) -> Result<(), String>,
+        A: Fn(&mut M, u32, u32, T),
+    {
+        let table = self.index.table(base);
+        let mut elements = std::mem::take(&mut self.scratch);
+        elements.clear();
         let mut status = Status::Ok;
-        for (e, &r) in elements.iter_mut().zip(vr) {
+        for &r in vr {
             match self.resolve(func, base, table, r) {
-                Ok(x) => *e = x,
+                Ok(e) => elements.push(e),
                 Err(s) => {
                     status = s;
                     break;
@@ -650,14 +692,11 @@ impl<M: Model> Instance<M> {
         }
         if status == Status::Ok {
             let what = |m: &M, i: usize| what(m.description(), table, vr[i]);
-            let r = rules.set(&mut self.core.model, elements, vr, values, what);
-            if let Err(e) = r {
+            if let Err(e) = rules.set(&mut self.core.model, &elements, vr, values, what) {
                 status = self.fail(func, &e);
             }
         }
-        if k > SHORT_CALL {
-            self.scratch = long;
-        }
+        self.scratch = elements;
         status
     }
 

@@ -36,10 +36,76 @@ pub(crate) struct Rules<L, C, B, A> {
 }
 
 impl<L, C, B, A> Rules<L, C, B, A> {
-    /// Check every value of `elements` / `values` (same length), then the whole call with
-    /// the model's value references `vrs` (run only when an element asks for it), then
-    /// apply all. `Err` is the refusal's message (naming value `k` as `what(model, k)`),
-    /// and nothing was applied.
+    /// Phase one for one value: the layer's rule, then the model's check; `Err` is the
+    /// refusal's message, naming the value as `what()`.
+    #[inline(always)]
+    pub(crate) fn check<M, T: Copy + Debug>(
+        &self,
+        model: &M,
+        e: Element,
+        v: T,
+        what: impl FnOnce() -> String,
+    ) -> Result<(), String>
+    where
+        L: Fn(T) -> Option<&'static str>,
+        C: Fn(&M, u32, u32, T) -> Result<(), String>,
+    {
+        if let Some(why) = (self.layer)(v) {
+            return Err(refused(&v, &what(), why));
+        }
+        if let Err(why) = (self.model)(model, e.key, e.vr, v) {
+            return Err(refused(&v, &what(), &why));
+        }
+        Ok(())
+    }
+
+    /// Phase one for the whole call, after every value passed [`Rules::check`]: the
+    /// model's batch check with the model's value references `vrs`, run only when one of
+    /// `elements` asks for it, or `forced` (the caller knows one does).
+    #[inline(always)]
+    pub(crate) fn check_call<M, T: Copy>(
+        &self,
+        model: &M,
+        elements: &[Element],
+        vrs: &[u32],
+        values: &[T],
+        forced: bool,
+    ) -> Result<(), String>
+    where
+        B: Fn(&M, &[u32], &[T]) -> Result<(), String>,
+    {
+        if forced || elements.iter().any(|e| e.whole_call) {
+            let k = values.len().min(vrs.len());
+            if let Err(e) = (self.batch)(model, &vrs[..k], &values[..k]) {
+                return Err(batch_refused(&e));
+            }
+        }
+        Ok(())
+    }
+
+    /// Phase two for one value (every value passed both checks).
+    #[inline(always)]
+    pub(crate) fn apply_one<M, T: Copy>(&self, model: &mut M, key: u32, vr: u32, v: T)
+    where
+        A: Fn(&mut M, u32, u32, T),
+    {
+        (self.apply)(model, key, vr, v);
+    }
+
+    /// Phase two: apply every value (all passed both checks).
+    #[inline(always)]
+    pub(crate) fn apply<M, T: Copy>(&self, model: &mut M, elements: &[Element], values: &[T])
+    where
+        A: Fn(&mut M, u32, u32, T),
+    {
+        for (e, &v) in elements.iter().zip(values) {
+            (self.apply)(model, e.key, e.vr, v);
+        }
+    }
+
+    /// Both phases over resolved `elements` / `values` (same length): [`Rules::check`] of
+    /// every value, [`Rules::check_call`], then [`Rules::apply`]. `Err` is the refusal's
+    /// message (naming value `k` as `what(model, k)`), and nothing was applied.
     #[inline(always)]
     pub(crate) fn set<M, T: Copy + Debug>(
         &self,
@@ -55,25 +121,11 @@ impl<L, C, B, A> Rules<L, C, B, A> {
         B: Fn(&M, &[u32], &[T]) -> Result<(), String>,
         A: Fn(&mut M, u32, u32, T),
     {
-        let mut whole_call = false;
-        for (k, (e, &v)) in elements.iter().zip(values).enumerate() {
-            if let Some(why) = (self.layer)(v) {
-                return Err(refused(&v, &what(model, k), why));
-            }
-            if let Err(why) = (self.model)(model, e.key, e.vr, v) {
-                return Err(refused(&v, &what(model, k), &why));
-            }
-            whole_call |= e.whole_call;
+        for (k, (&e, &v)) in elements.iter().zip(values).enumerate() {
+            self.check(model, e, v, || what(model, k))?;
         }
-        if whole_call {
-            let k = elements.len().min(values.len()).min(vrs.len());
-            if let Err(e) = (self.batch)(model, &vrs[..k], &values[..k]) {
-                return Err(batch_refused(&e));
-            }
-        }
-        for (e, &v) in elements.iter().zip(values) {
-            (self.apply)(model, e.key, e.vr, v);
-        }
+        self.check_call(model, elements, vrs, values, false)?;
+        self.apply(model, elements, values);
         Ok(())
     }
 }
