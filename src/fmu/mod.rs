@@ -722,6 +722,26 @@ impl Model for ControllerFmu {
             (None, None)
         };
         r.finish()?;
+        // a state no run reaches: the layer refuses non-finite inputs and a sample that
+        // would leave the controller non-finite (found by controller3_state: such a blob
+        // was accepted and its outputs read NaN with fmi3OK)
+        let mut values = out.y[..p]
+            .iter()
+            .chain(&out.u_m[..m])
+            .chain(&out.held_u[..m]);
+        let times = [out.t_start, out.time];
+        let ctrl = out.ctrl.as_deref();
+        let ctrl_values = ctrl
+            .into_iter()
+            .flat_map(|c| c.state.w.iter().chain(&c.state.z_hat).chain(&c.state.x_m));
+        if let Some(v) = values
+            .by_ref()
+            .chain(&times)
+            .chain(ctrl_values)
+            .find(|v| !v.is_finite())
+        {
+            return Err(format!("serialized state holds the non-finite value {v}"));
+        }
         Ok(out)
     }
 }
