@@ -7,7 +7,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use flexjoint_run::fmu::{check_archive_reader, unsafe_entry_reason};
+use flexjoint_run::import::{check_archive_reader, unsafe_entry_reason};
 use flexjoint_run::reference::Reference;
 
 /// Whether a `/`-separated entry name, joined to an extraction folder, stays inside

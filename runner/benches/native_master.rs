@@ -26,7 +26,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use flexjoint_run::cosim::{Master, ParamValue, Spec};
-use flexjoint_run::slave::Fmu;
+use flexjoint_run::import::Fmu;
 
 fn thread_cpu_ns() -> i64 {
     let mut ts = libc::timespec {

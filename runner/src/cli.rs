@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use flexjoint::physics::{JointParams, JointState};
 
-use crate::fmu::ControllerFmu;
+use crate::controller::ControllerFmu;
 use crate::io::emulated::{Disturbance, Emulated, EmulatedConfig};
 use crate::io::fmu_plant::{FmuPlant, FmuPlantConfig};
 use crate::io::hil::{Hil, HilConfig, LinkEncoder, default_digital_expiration_channels};
@@ -512,7 +512,7 @@ impl log::Log for StderrLog {
     }
 
     fn log(&self, r: &log::Record) {
-        if self.enabled(r.metadata()) && !crate::fmu::capture_message(r.args()) {
+        if self.enabled(r.metadata()) && !crate::import::capture_message(r.args()) {
             // called from the FMU's C logger callback: must not panic
             out::err(format_args!("FMU {}: {}", r.level(), r.args()));
         }
@@ -535,14 +535,10 @@ impl log::Log for CaptureLog {
     fn log(&self, r: &log::Record) {
         if self.enabled(r.metadata()) {
             // called from the FMU's C logger callback: must not panic
-            crate::cosim::record_fmu_message(format!("{} {}: {}", r.target(), r.level(), r.args()));
+            let (target, level, text) = (r.target(), r.level(), r.args());
+            crate::import::capture_message(&format_args!("{target} {level}: {text}"));
             if self.verbose {
-                out::err(format_args!(
-                    "FMU {} {}: {}",
-                    r.target(),
-                    r.level(),
-                    r.args()
-                ));
+                out::err(format_args!("FMU {target} {level}: {text}"));
             }
         }
     }

@@ -1,6 +1,6 @@
 //! `flexjoint-run cosim`: batch co-simulation of the controller FMU against a plant FMU,
 //! both loaded natively, one JSON line in and one JSON line out per co-simulation.
-//! Either FMU may be FMI 2.0 or FMI 3.0 (by its `fmiVersion`, [`crate::anyfmu`]); the
+//! Either FMU may be FMI 2.0 or FMI 3.0 (by its `fmiVersion`, [`crate::import`]); the
 //! calls are named after FMI 2.0 below (FMI 3.0: `fmi3SetFloat64`, `fmi3DoStep`, ...; the
 //! times of `fmi2SetupExperiment` go to `fmi3EnterInitializationMode`).
 //!
@@ -77,12 +77,11 @@
 use std::collections::HashMap;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use fmi::fmi2::schema::Causality;
 use serde_json::{Map, Value};
 
-use crate::anyfmu::{Fmu, Slave, VarType};
+use crate::import::{Fmu, Instance, VarType};
 
 /// The square-wave reference of the studies: `amp` for `t mod 10 < 5`, else `-amp`.
 #[inline]
@@ -434,31 +433,10 @@ impl Outcome {
     }
 }
 
-/// Warnings and errors the FMUs logged since the last [`take_fmu_messages`] (at most
-/// 32 kept), for the `reason` of a refused or failed co-simulation.
-static FMU_MESSAGES: Mutex<Vec<String>> = Mutex::new(Vec::new());
-
-/// Record an FMU log message (called by the `log` backend of `flexjoint-run cosim`).
-pub fn record_fmu_message(msg: String) {
-    if let Ok(mut m) = FMU_MESSAGES.lock() {
-        if m.len() < 32 {
-            m.push(msg);
-        }
-    }
-}
-
-/// The FMU messages recorded so far (and forget them).
-pub fn take_fmu_messages() -> Vec<String> {
-    FMU_MESSAGES
-        .lock()
-        .map(|mut m| std::mem::take(&mut *m))
-        .unwrap_or_default()
-}
-
 /// One FMU file, unpacked once, and its instance waiting for reuse.
 struct Loaded {
     fmu: Fmu,
-    idle: Option<Slave>,
+    idle: Option<Instance>,
     /// The idle instance is in step mode (a controller kept for its [`Designed`]
     /// states), not reset.
     stepping: bool,
@@ -562,7 +540,7 @@ enum Source {
 
 /// One side of the closed loop during a co-simulation.
 struct Side {
-    slave: Slave,
+    slave: Instance,
     log_vrs: Vec<u32>,
 }
 
@@ -572,7 +550,7 @@ enum RunError {
     Failed(String),
 }
 
-fn set_param(fmu: &Fmu, slave: &mut Slave, name: &str, v: &ParamValue) -> Result<(), String> {
+fn set_param(fmu: &Fmu, slave: &mut Instance, name: &str, v: &ParamValue) -> Result<(), String> {
     let var = fmu
         .var(name)
         .ok_or_else(|| format!("{} has no variable `{name}`", fmu.model_identifier()))?;
@@ -632,7 +610,7 @@ impl Master {
 
     /// An instance of `path`: the idle one (with whether it is in step mode, and its
     /// saved initializations), or a fresh one.
-    fn take(&mut self, path: &Path, name: &str) -> Result<(Slave, bool, Vec<Designed>), String> {
+    fn take(&mut self, path: &Path, name: &str) -> Result<(Instance, bool, Vec<Designed>), String> {
         let l = self.load(path)?;
         match l.idle.take() {
             Some(s) => Ok((s, l.stepping, std::mem::take(&mut l.designs))),
@@ -649,7 +627,7 @@ impl Master {
     fn give_back(
         &mut self,
         path: &Path,
-        mut s: Slave,
+        mut s: Instance,
         initialized: bool,
         keep: Option<Vec<Designed>>,
     ) {
@@ -664,7 +642,9 @@ impl Master {
 
     /// Run one co-simulation.
     pub fn run(&mut self, spec: &Spec) -> Outcome {
-        let _ = take_fmu_messages();
+        // the FMUs' warnings and errors of this run, for the reason of a refused or
+        // failed one
+        let messages = crate::import::messages::Capture::start();
         let h_ns = match step_ns(spec.h) {
             Ok(v) => v,
             Err(e) => return Outcome::failed(e),
@@ -726,7 +706,7 @@ impl Master {
                 // freed (dropped) here: an instance after an error is not reused
                 drop(ctrl);
                 drop(plant);
-                let msgs = take_fmu_messages();
+                let msgs = messages.take();
                 let (status, mut reason) = match e {
                     RunError::Refused(r) => (Status::Refused, r),
                     RunError::Failed(r) => (Status::Failed, r),
@@ -767,7 +747,7 @@ fn init_controller(
     spec: &Spec,
     stop: f64,
     c_fmu: &Fmu,
-    c: &mut Slave,
+    c: &mut Instance,
     init: &mut ControllerInit,
     key: InitKey,
     ports: (u32, u32, u32),
@@ -781,15 +761,19 @@ fn init_controller(
         return Ok(d.u0);
     }
     if init.stepping {
-        c.terminate().map_err(at)?;
-        c.reset().map_err(at)?;
+        c.terminate().map_err(String::from).map_err(at)?;
+        c.reset().map_err(String::from).map_err(at)?;
         init.stepping = false;
     }
-    c.setup_experiment(0.0, Some(stop)).map_err(at)?;
+    c.setup_experiment(0.0, Some(stop))
+        .map_err(String::from)
+        .map_err(at)?;
     for (k, v) in &spec.controller_parameters {
         set_param(c_fmu, c, k, v).map_err(RunError::Failed)?;
     }
-    c.enter_initialization_mode().map_err(at)?;
+    c.enter_initialization_mode()
+        .map_err(String::from)
+        .map_err(at)?;
     let (u_m0, y0) = (f64::from_bits(key.u_m0), f64::from_bits(key.y0));
     let fail = |e: String| RunError::Failed(format!("at initialization: {e}"));
     c.set_real(c_um, u_m0)
@@ -908,11 +892,12 @@ fn run_loop(
     let at = |who: &str, e: String| RunError::Failed(format!("{who}: {e}"));
     // The plant's initialization, up to its output at t = 0 (the controller's input).
     p.setup_experiment(0.0, Some(stop))
-        .map_err(|e| at("plant", e))?;
+        .map_err(|e| at("plant", e.into()))?;
     for (k, v) in &spec.plant_parameters {
         set_param(p_fmu, p, k, v).map_err(fail)?;
     }
-    p.enter_initialization_mode().map_err(|e| at("plant", e))?;
+    p.enter_initialization_mode()
+        .map_err(|e| at("plant", e.into()))?;
     let amp = spec.amp;
     let init_fail = |e: String| RunError::Failed(format!("at initialization: {e}"));
     let u_m0 = square_wave(0.0, amp);
@@ -932,7 +917,7 @@ fn run_loop(
     p.exit_initialization_mode()
         .map_err(|e| RunError::Refused(format!("plant: {e}")))?;
 
-    let exchange = |c: &mut Slave, p: &mut Slave, t: f64| -> Result<(), String> {
+    let exchange = |c: &mut Instance, p: &mut Instance, t: f64| -> Result<(), String> {
         c.set_real(c_um, square_wave(t, amp))
             .map_err(|e| format!("controller.u_m: {e}"))?;
         if let Some(d) = p_d {

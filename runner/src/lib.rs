@@ -4,12 +4,12 @@
 //! ([`io::emulated`], the plant FMU's physics).
 //!
 //! - [`cli`]: the command line and the exit codes;
-//! - [`fmu`]: safe unpacking and the FMI 2.0 co-simulation wrapper of the controller;
-//! - [`slave`]: any FMI 2.0 co-simulation FMU; [`slave3`]: any FMI 3.0 Co-Simulation FMU;
-//!   [`anyfmu`]: either, by its `fmiVersion` (the plant of `--backend fmu`, the batch master);
+//! - [`import`]: the one FMU importer (FMI 2.0 and FMI 3.0 co-simulation: safe
+//!   unpacking, one variable table, one instance interface, direct C calls): used by the
+//!   controller, the plant of `--backend fmu`, the scope's check instance and the batch
+//!   master alike;
+//! - [`controller`]: the controller FMU with the value references the loop uses;
 //! - [`cosim`]: `flexjoint-run cosim`, the native batch co-simulation (JSON lines);
-//! - [`raw`]: an FMI 2.0 instance called through its C function pointers (the batch
-//!   master's hot path);
 //! - [`io`]: the one I/O trait and its backends;
 //! - [`rt`]: clocks, absolute-deadline sleeping, memory locking, scheduling, signals;
 //! - [`runloop`]: the loop, the safety stops and the summary;
@@ -26,21 +26,18 @@
 
 #![warn(missing_docs)]
 
-pub mod anyfmu;
 pub mod check;
 pub mod cli;
+pub mod controller;
 pub mod cosim;
-pub mod fmu;
+pub mod import;
 pub mod io;
 pub mod logging;
 pub mod out;
 pub mod plot;
-pub mod raw;
 pub mod reference;
 pub mod rt;
 pub mod runloop;
 pub mod scope;
 pub mod sidecar;
-pub mod slave;
-pub mod slave3;
 pub mod units;

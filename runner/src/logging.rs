@@ -32,7 +32,7 @@ pub struct Record {
     pub y: f64,
     /// Reference `u_m`.
     pub u_m: f64,
-    /// The FMU outputs in [`crate::fmu::ControllerFmu::output_names`] order
+    /// The FMU outputs in [`crate::controller::ControllerFmu::output_names`] order
     /// (`u`, `y_m`, `x_hat[i]`, `e_hat[j]`, `sigma`); unused entries NaN.
     pub out: [f64; MAX_OUT],
     /// Motor angle (rad) if measured, else NaN.
@@ -120,7 +120,7 @@ impl LogWriter {
 }
 
 /// The log's columns for the FMU outputs `out_names`
-/// ([`crate::fmu::ControllerFmu::output_names`]): `t,y,u,u_m,y_m`, the estimates,
+/// ([`crate::controller::ControllerFmu::output_names`]): `t,y,u,u_m,y_m`, the estimates,
 /// `q_m,q_l_true,late_ns,read_ns,work_ns,overruns,skipped,stop`.
 pub fn columns(out_names: &[String]) -> Vec<String> {
     let mut c: Vec<String> = ["t", "y", "u", "u_m", "y_m"].map(String::from).to_vec();

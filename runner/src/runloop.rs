@@ -44,7 +44,7 @@
 //! deadline (queued parameter changes, effective from that sample) and after its work
 //! (the record published); its stop button stops the loop as SIGINT does.
 
-use crate::fmu::ControllerFmu;
+use crate::controller::ControllerFmu;
 use crate::io::JointIo;
 use crate::logging::{Histogram, LogSink, MAX_OUT, Record};
 use crate::reference::Reference;

@@ -8,7 +8,7 @@
 //! `<Float32>`), the type's from `<Float64Type name=.. unit=..>`; an array variable's
 //! unit is that of each of its elements (`x_hat` for the log's `x_hat[1]`..).
 //! (The `fmi` crate's FMI 3 schema cannot read `unit` on `<Float64>`, see
-//! [`crate::fmu::fmi3_schema_workaround`], so the file is read here with quick-xml.)
+//! [`crate::import::archive::fmi3_schema_workaround`], so the file is read here with quick-xml.)
 
 use std::collections::HashMap;
 use std::io::Read;

@@ -134,7 +134,7 @@ fn malicious_fmu_is_refused_before_extraction() {
     let marker = format!("flexjoint-run-evil-{}", std::process::id());
     let escape = format!("../../{marker}");
     zip_with(&evil, &[("modelDescription.xml", &md), (&escape, b"pwned")]);
-    let err = flexjoint_run::fmu::check_archive(&evil).unwrap_err();
+    let err = flexjoint_run::import::check_archive(&evil).unwrap_err();
     assert!(err.contains("escape"), "{err}");
     let mut c = runner();
     c.arg("--fmu")
@@ -160,10 +160,13 @@ fn malicious_fmu_is_refused_before_extraction() {
     // the plain `../../x` of the issue, and an absolute path, are refused too
     for name in ["../../x", "/tmp/x", "a/../../x"] {
         zip_with(&evil, &[("modelDescription.xml", &md), (name, b"x")]);
-        assert!(flexjoint_run::fmu::check_archive(&evil).is_err(), "{name}");
+        assert!(
+            flexjoint_run::import::check_archive(&evil).is_err(),
+            "{name}"
+        );
     }
     // the real FMU passes
-    flexjoint_run::fmu::check_archive(&controller_fmu()).unwrap();
+    flexjoint_run::import::check_archive(&controller_fmu()).unwrap();
 }
 
 #[test]

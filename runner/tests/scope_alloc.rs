@@ -14,7 +14,7 @@ use std::net::TcpStream;
 use std::time::Duration;
 
 use flexjoint::physics::{JointParams, JointState};
-use flexjoint_run::fmu::ControllerFmu;
+use flexjoint_run::controller::ControllerFmu;
 use flexjoint_run::io::JointIo;
 use flexjoint_run::io::emulated::{Disturbance, Emulated, EmulatedConfig};
 use flexjoint_run::logging;
@@ -31,7 +31,7 @@ impl log::Log for Capture {
         true
     }
     fn log(&self, r: &log::Record) {
-        flexjoint_run::fmu::capture_message(r.args());
+        flexjoint_run::import::capture_message(r.args());
     }
     fn flush(&self) {}
 }

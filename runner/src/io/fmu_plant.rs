@@ -1,6 +1,6 @@
 //! The software-in-the-loop joint: any FMI 2.0 or FMI 3.0 co-simulation plant FMU
 //! (`--backend fmu --plant-fmu PLANT.fmu`; the version is the `fmiVersion` of its
-//! `modelDescription.xml`, [`crate::anyfmu`]), stepped by the loop in place of the
+//! `modelDescription.xml`, [`crate::import`]), stepped by the loop in place of the
 //! hardware. Both versions go through the same code here: the loop, the safety checks,
 //! the log and the summary do not depend on the version.
 //!
@@ -32,7 +32,7 @@ use std::path::Path;
 use fmi::fmi2::schema::Causality;
 
 use super::{IoError, JointIo, Reading, StopReport};
-use crate::anyfmu::{Fmu, Slave, VarType};
+use crate::import::{Fmu, Instance, VarType};
 
 /// The ports and parameters of the plant FMU.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,7 +48,7 @@ pub struct FmuPlantConfig {
 /// The plant FMU as the loop's joint.
 pub struct FmuPlant {
     // declared before `fmu`: the instance is freed before its folder is removed
-    slave: Slave,
+    slave: Instance,
     fmu: Fmu,
     input_vr: u32,
     output_vr: u32,
@@ -75,7 +75,7 @@ impl std::fmt::Debug for FmuPlant {
     }
 }
 
-fn set_text(fmu: &Fmu, slave: &mut Slave, name: &str, value: &str) -> Result<(), String> {
+fn set_text(fmu: &Fmu, slave: &mut Instance, name: &str, value: &str) -> Result<(), String> {
     let flag = format!("--plant-set {name}={value}");
     if let Some(why) = fmu.not_a_scalar(name) {
         return Err(format!("{flag}: {why}; --plant-set sets scalars"));

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use crate::fmu::ControllerFmu;
+use crate::controller::ControllerFmu;
 use crate::logging::Record;
 use crate::runloop::{PeriodHook, Summary};
 

@@ -72,7 +72,7 @@ pub struct LiveOptions {
     pub listen: SocketAddr,
     /// The loop period (s).
     pub period: f64,
-    /// The FMU's outputs ([`crate::fmu::ControllerFmu::output_names`]).
+    /// The FMU's outputs ([`crate::controller::ControllerFmu::output_names`]).
     pub outputs: Vec<String>,
     /// What the page may tune.
     pub tunables: Vec<Tunable>,

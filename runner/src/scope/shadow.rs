@@ -15,7 +15,7 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use crate::fmu::ControllerFmu;
+use crate::controller::ControllerFmu;
 
 /// How long a check may take before the page is told so (a `k` check designs the
 /// controller again: milliseconds).
@@ -141,7 +141,7 @@ fn serve(fmu: &mut ControllerFmu, rx: &mpsc::Receiver<Job>) {
                 let _ = reply.send(check_one(fmu, &name, vr, value));
             }
             Job::Restore { vr, value } => {
-                let _ = crate::fmu::capture_messages(|| fmu.set_tunable(vr, value));
+                let _ = crate::import::capture_messages(|| fmu.set_tunable(vr, value));
             }
         }
     }
@@ -149,7 +149,7 @@ fn serve(fmu: &mut ControllerFmu, rx: &mpsc::Receiver<Job>) {
 
 fn check_one(fmu: &mut ControllerFmu, name: &str, vr: u32, value: f64) -> Result<f64, String> {
     let previous = fmu.get_real_by_name(name)?;
-    let (r, messages) = crate::fmu::capture_messages(|| fmu.set_tunable(vr, value));
+    let (r, messages) = crate::import::capture_messages(|| fmu.set_tunable(vr, value));
     match r {
         Ok(()) => Ok(previous),
         // the FMU's own words if it logged any, else the call's status

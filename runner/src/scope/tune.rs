@@ -3,7 +3,8 @@
 //! modelDescription does not mark `tunable` is refused at start; the current limits
 //! (`u_min`, `u_max`) never beyond `--max-current`.
 
-use crate::fmu::{ControllerFmu, VarInfo};
+use crate::controller::ControllerFmu;
+use crate::import::{VarType, Variable};
 use fmi::fmi2::schema::Causality;
 
 /// Parameters that are current limits (A): their `--tune` range must lie within
@@ -112,11 +113,16 @@ pub fn tunables(
 }
 
 /// The variable `name` if it can be tuned.
-fn check_var<'a>(name: &str, vars: &'a [VarInfo]) -> Result<&'a VarInfo, String> {
+fn check_var<'a>(name: &str, vars: &'a [Variable]) -> Result<&'a Variable, String> {
     let listed = || {
         let t: Vec<&str> = vars
             .iter()
-            .filter(|v| v.tunable && v.real && v.len == 1 && v.causality == Causality::Parameter)
+            .filter(|v| {
+                v.tunable
+                    && v.ty == VarType::Real
+                    && v.len == Some(1)
+                    && v.causality == Causality::Parameter
+            })
             .map(|v| v.name.as_str())
             .collect();
         t.join(", ")
@@ -133,7 +139,7 @@ fn check_var<'a>(name: &str, vars: &'a [VarInfo]) -> Result<&'a VarInfo, String>
             listed()
         ));
     }
-    if !(v.real && v.len == 1) {
+    if !(v.ty == VarType::Real && v.len == Some(1)) {
         return Err(format!(
             "--tune {name}: only scalar Real parameters can be tuned"
         ));
@@ -179,13 +185,13 @@ mod tests {
         }
     }
 
-    fn var(name: &str, causality: Causality, tunable: bool) -> VarInfo {
-        VarInfo {
+    fn var(name: &str, causality: Causality, tunable: bool) -> Variable {
+        Variable {
             name: name.into(),
             vr: 1,
             causality,
-            real: true,
-            len: 1,
+            ty: VarType::Real,
+            len: Some(1),
             tunable,
         }
     }
