@@ -33,9 +33,13 @@ pub struct CallError {
     pub call: &'static str,
     /// The FMI version (2 or 3): the status names differ.
     version: u8,
-    /// The status (`fmi2Status` / `fmi3Status`: 0 is OK in both).
+    /// The status (`fmi2Status` / `fmi3Status`: 0 is OK in both), or `NOT_CALLED`.
     status: u32,
 }
+
+/// The [`CallError`] status of a call the importer did not make: the slices' lengths
+/// did not match (no FMU status has this value).
+const NOT_CALLED: u32 = u32::MAX;
 
 impl CallError {
     /// The fixed text of a refusal, for the real-time thread (no formatting):
@@ -63,6 +67,7 @@ impl CallError {
             3 => format!("{call}{args} returned fmi{v}Error"),
             4 => format!("{call}{args} returned fmi{v}Fatal"),
             5 if v == 2 => format!("{call}{args} returned fmi2Pending (not fmi2OK)"),
+            NOT_CALLED => format!("{call}{args}: as many values as value references (not called)"),
             s => format!("{call}{args} returned the invalid status {s}"),
         }
     }
@@ -250,7 +255,7 @@ impl Instance {
         match &mut self.abi {
             Abi::V2(i) => {
                 if vrs.len() != values.len() {
-                    return check(2, "fmi2SetReal", 3);
+                    return check(2, "fmi2SetReal", NOT_CALLED);
                 }
                 check(2, "fmi2SetReal", i.set_real(vrs, values))
             }
@@ -266,7 +271,7 @@ impl Instance {
         match &mut self.abi {
             Abi::V2(i) => {
                 if vrs.len() != out.len() {
-                    return check(2, "fmi2GetReal", 3);
+                    return check(2, "fmi2GetReal", NOT_CALLED);
                 }
                 check(2, "fmi2GetReal", i.get_real(vrs, out))
             }
@@ -577,6 +582,10 @@ mod tests {
         assert_eq!(
             e(3, "fmi3DoStep", 5),
             "fmi3DoStep returned the invalid status 5"
+        );
+        assert_eq!(
+            e(2, "fmi2GetReal", super::NOT_CALLED),
+            "fmi2GetReal: as many values as value references (not called)"
         );
         assert_eq!(
             CallError {
