@@ -72,7 +72,7 @@
 //! co-simulation is `fmi2Terminate`d and `fmi2Reset` and reused by the next spec (one
 //! whose co-simulation failed is freed and a fresh one instantiated), except the
 //! controller's, which stays in step mode with its saved initializations ([`Master`]).
-//! Both FMUs are called through their C function pointers ([`crate::raw`]).
+//! Both FMUs are called through their C function pointers ([`crate::import`]).
 
 use std::collections::HashMap;
 use std::io::{BufRead, Write};

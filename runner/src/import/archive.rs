@@ -1,9 +1,9 @@
 //! The FMU archive before and while it is unpacked: [`check_archive`] refuses every
 //! entry that could land outside the extraction folder before anything is extracted
 //! (`..` components, absolute paths, drive letters, backslashes, NUL bytes, symbolic
-//! links); [`fmi_version`] reads `fmiVersion` without unpacking; [`import3`] unpacks an
+//! links); [`fmi_version`] reads `fmiVersion` without unpacking; `import3` unpacks an
 //! FMI 3.0 archive into a fresh temporary folder and parses its description (removed
-//! with the [`super::Fmu`]); [`fmi2_platform_tuple_binary`] places an FMI 2.0 aarch64
+//! with the [`super::Fmu`]); `fmi2_platform_tuple_binary` places an FMI 2.0 aarch64
 //! binary where the `fmi` crate looks for it.
 
 use std::fs::File;

@@ -8,7 +8,7 @@
 //! element at a time (`name[i]`, `name[i,j]`: 1-based, row-major, the names
 //! `cosim.py::variables3` gives), and the [`Var::vr`] of a scalar is its index in the
 //! table of slots, which knows the variable's value reference, its number of elements
-//! and the element's position ([`Slot`]). Arrays of variable size cannot be used (no
+//! and the element's position (`Slot`). Arrays of variable size cannot be used (no
 //! scalar, [`Description::not_a_scalar`] says why).
 //!
 //! Types: Real / Float64 is [`VarType::Real`], Integer / Int32 [`VarType::Integer`],

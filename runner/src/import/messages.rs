@@ -1,5 +1,5 @@
 //! The FMUs' log messages, one thread's kept as text: both versions' logger callbacks
-//! ([`super::abi2`], [`super::abi3`]) forward to the `log` facade, and the binary's
+//! (`abi2.rs`, `abi3.rs`) forward to the `log` facade, and the binary's
 //! backend asks [`capture_message`] before it prints; [`capture_messages`] turns that on
 //! for one call on one thread (the live scope's check instance, which shows the FMU's
 //! reason for a refusal).
