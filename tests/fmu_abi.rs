@@ -1718,3 +1718,50 @@ fn null_memory_callbacks_and_null_logger_are_accepted() {
     };
     assert!(c.is_null());
 }
+
+/// The design report goes to the host at `fmi2ExitInitializationMode` exactly when
+/// `logDesign` (or `logAll`) is enabled, as the rendered report, once: the FMU skips
+/// rendering it otherwise, which must not change what an enabling host sees.
+#[test]
+fn the_design_report_is_logged_exactly_when_log_design_is_enabled() {
+    let spec = Config::default_quanser().spec().unwrap();
+    let report = udesmc::design::report::render(&udesmc::design::design(&spec).unwrap());
+    let reports = |f: &Fmu| f.messages(OK).iter().filter(|m| **m == report).count();
+    let set_logging = |f: &Fmu, on: c_int, cats: &[&CStr]| {
+        let p: Vec<_> = cats.iter().map(|c| c.as_ptr()).collect();
+        assert_eq!(
+            unsafe { fmi2SetDebugLogging(f.c, on, p.len(), p.as_ptr()) },
+            OK
+        );
+    };
+    // every category on (instantiated with loggingOn)
+    let f = Fmu::new();
+    f.init();
+    assert_eq!(reports(&f), 1, "{:?}", f.messages(OK));
+    // after fmi2Reset, with logDesign and logAll off (logAll enables every category), the
+    // others on: no report
+    assert_eq!(unsafe { fmi2Reset(f.c) }, OK);
+    f.clear();
+    set_logging(&f, 0, &[c"logDesign", c"logAll"]);
+    f.init();
+    assert_eq!(reports(&f), 0);
+    // everything off, then logDesign alone on: the report
+    assert_eq!(unsafe { fmi2Reset(f.c) }, OK);
+    f.clear();
+    set_logging(&f, 0, &[]);
+    set_logging(&f, 1, &[c"logDesign"]);
+    f.init();
+    assert_eq!(reports(&f), 1);
+    // logAll alone: the report
+    assert_eq!(unsafe { fmi2Reset(f.c) }, OK);
+    f.clear();
+    set_logging(&f, 0, &[]);
+    set_logging(&f, 1, &[c"logAll"]);
+    f.init();
+    assert_eq!(reports(&f), 1);
+    // loggingOn = false: nothing
+    let (c, sink) = instantiate(Some(quanser_resources()), &guid(), false);
+    let f = Fmu { c, sink };
+    f.init();
+    assert!(f.messages(OK).is_empty());
+}

@@ -286,6 +286,10 @@ impl Log for Logger {
             self.emit(Level::Warning, LOG_STATUS_WARNING, message);
         }
     }
+
+    fn enabled(&self, category: &str) -> bool {
+        Logger::enabled(self, category) && self.raw.present()
+    }
 }
 
 #[cfg(test)]

@@ -18,6 +18,13 @@ pub trait Log {
     fn info(&self, category: &str, message: &str);
     /// Log a warning (category `logStatusWarning`).
     fn warning(&self, message: &str);
+    /// Whether [`Log::info`] of `category` would reach the host (the category is enabled
+    /// and the host gave a logger), so that a model can skip formatting a costly message
+    /// nobody reads. `true` unless the implementation knows better.
+    fn enabled(&self, category: &str) -> bool {
+        let _ = category;
+        true
+    }
 }
 
 /// A periodic, time-based input clock of a model: it ticks at `t_start + k T`, `k = 0, 1, ...`,

@@ -535,7 +535,11 @@ impl Model for ControllerFmu {
     fn exit_initialization(&mut self, log: &dyn Log) -> Result<(), String> {
         let spec = self.params.spec()?;
         let d = designs::design_of(&self.params, &spec)?;
-        log.info("logDesign", &design::report::render(&d));
+        // the report is rendered only when it reaches the host (rendering it costs more
+        // than a design taken from the cache)
+        if log.enabled("logDesign") {
+            log.info("logDesign", &design::report::render(&d));
+        }
         self.ctrl = Some(Box::new(Controller::new(&d)));
         self.design = Some(d);
         self.held_u = [0.0; MAX_M];
