@@ -35,6 +35,7 @@ pub fn put_f64(out: &mut Vec<u8>, v: f64) {
 
 /// Append a slice of `f64` (length as `u64`, then the values).
 pub fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
+    out.reserve(8 * (v.len() + 1));
     put_u64(out, v.len() as u64);
     for x in v {
         put_f64(out, *x);

@@ -50,11 +50,13 @@ pub(crate) struct LayerState<S> {
     pub stop_time: Option<f64>,
 }
 
-/// CRC-32 lookup table, computed at compile time. (Hand-written rather than
-/// the `crc32fast` crate to keep the FMU binaries dependency-free; speed does
-/// not matter here: FMU states are small and serialized rarely.)
-const CRC_TABLE: [u32; 256] = {
-    let mut t = [0u32; 256];
+/// CRC-32 lookup tables for slicing by 8, computed at compile time: `CRC_TABLES[0]` is
+/// the byte-wise table, `CRC_TABLES[k][i]` the CRC of byte `i` followed by `k` zero bytes.
+/// (Hand-written rather than the `crc32fast` crate to keep the FMU binaries
+/// dependency-free. Eight bytes a step: an FMU state is checksummed at every
+/// serialization, which hosts and the fuzzers' oracles do at every step or call.)
+const CRC_TABLES: [[u32; 256]; 8] = {
+    let mut t = [[0u32; 256]; 8];
     let mut i = 0;
     while i < 256 {
         let mut c = i as u32;
@@ -67,7 +69,17 @@ const CRC_TABLE: [u32; 256] = {
             };
             k += 1;
         }
-        t[i] = c;
+        t[0][i] = c;
+        i += 1;
+    }
+    let mut i = 0;
+    while i < 256 {
+        let mut k = 1;
+        while k < 8 {
+            let prev = t[k - 1][i];
+            t[k][i] = (prev >> 8) ^ t[0][(prev & 0xff) as usize];
+            k += 1;
+        }
         i += 1;
     }
     t
@@ -75,9 +87,25 @@ const CRC_TABLE: [u32; 256] = {
 
 /// CRC-32 (IEEE) of `bytes`.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    !bytes.iter().fold(!0u32, |c, &b| {
-        CRC_TABLE[((c ^ u32::from(b)) & 0xff) as usize] ^ (c >> 8)
-    })
+    let t = &CRC_TABLES;
+    let mut c = !0u32;
+    let mut chunks = bytes.chunks_exact(8);
+    for b in &mut chunks {
+        let lo = u32::from_le_bytes([b[0], b[1], b[2], b[3]]) ^ c;
+        let hi = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
+        c = t[7][(lo & 0xff) as usize]
+            ^ t[6][((lo >> 8) & 0xff) as usize]
+            ^ t[5][((lo >> 16) & 0xff) as usize]
+            ^ t[4][(lo >> 24) as usize]
+            ^ t[3][(hi & 0xff) as usize]
+            ^ t[2][((hi >> 8) & 0xff) as usize]
+            ^ t[1][((hi >> 16) & 0xff) as usize]
+            ^ t[0][(hi >> 24) as usize];
+    }
+    for &b in chunks.remainder() {
+        c = t[0][((c ^ u32::from(b)) & 0xff) as usize] ^ (c >> 8);
+    }
+    !c
 }
 
 /// Build the envelope.
@@ -223,6 +251,42 @@ mod tests {
     fn crc_of_known_vector() {
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
         assert_eq!(crc32(b""), 0);
+    }
+
+    /// The slicing-by-8 CRC is the byte-wise one (the definition, bit by bit) for every
+    /// length around the 8-byte steps and for state-sized inputs.
+    #[test]
+    fn sliced_crc_is_the_bitwise_crc() {
+        fn bitwise(bytes: &[u8]) -> u32 {
+            let mut c = !0u32;
+            for &b in bytes {
+                c ^= u32::from(b);
+                for _ in 0..8 {
+                    c = if c & 1 != 0 {
+                        0xEDB8_8320 ^ (c >> 1)
+                    } else {
+                        c >> 1
+                    };
+                }
+            }
+            !c
+        }
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let data: Vec<u8> = (0..2100)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 24) as u8
+            })
+            .collect();
+        for n in (0..40).chain([255, 256, 257, 683, 995, 2048, 2100]) {
+            for start in 0..3 {
+                let s = &data[start..start + n.min(data.len() - start)];
+                assert_eq!(crc32(s), bitwise(s), "{n} bytes from {start}");
+            }
+        }
+        assert_eq!(crc32(&[0xff; 64]), bitwise(&[0xff; 64]));
     }
 
     #[test]

@@ -883,7 +883,8 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
 
     /// The serialized form of `s` (see [`crate::envelope`]).
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        let mut payload = Vec::new();
+        // (room for a typical model's state: one allocation, not a doubling series)
+        let mut payload = Vec::with_capacity(1024);
         s.model.serialize(&mut payload);
         envelope::encode(&self.desc().guid, &s.layer, &payload)
     }

@@ -1286,7 +1286,8 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
     /// of the FMI 3.0 layer fields ([`LAYER3_MAGIC`], state, interface, clocks) followed by
     /// the model's own serialization.
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        let mut payload = Vec::new();
+        // (room for a typical model's state: one allocation, not a doubling series)
+        let mut payload = Vec::with_capacity(1024);
         payload.extend_from_slice(&LAYER3_MAGIC);
         put_u8(&mut payload, s.layer.state.code());
         put_u8(&mut payload, self.kind.code());

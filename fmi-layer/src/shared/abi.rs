@@ -88,10 +88,26 @@ struct StateHandle<I: Abi> {
     magic: u64,
     owner: u64,
     snap: I::Snapshot,
+    /// `snap` serialized by its owner ([`Abi::serialize`]), once asked for: the size
+    /// function and the serialization of one state then serialize it once, not twice.
+    /// Cleared whenever `snap` is replaced ([`StateHandle::set`]).
+    blob: Option<Vec<u8>>,
 }
 
 impl<I: Abi> StateHandle<I> {
     const MAGIC: u64 = magic(<I::Model as Model>::MODEL_IDENTIFIER, I::SALTS.1);
+
+    /// Replace the state (and forget its serialization).
+    fn set(&mut self, snap: I::Snapshot) {
+        self.snap = snap;
+        self.blob = None;
+    }
+
+    /// The serialized state, computed by `owner` (the instance that owns this state: the
+    /// serialization depends on nothing else) on the first call after a [`set`](Self::set).
+    fn blob(&mut self, owner: &I) -> &[u8] {
+        self.blob.get_or_insert_with(|| owner.serialize(&self.snap))
+    }
 }
 
 /// A new instance handle for `inst` (NULL for `None`), freed by [`free_instance`].
@@ -299,6 +315,7 @@ fn new_state<I: Abi>(inst: &I, snap: I::Snapshot) -> *mut c_void {
         magic: StateHandle::<I>::MAGIC,
         owner: inst.id(),
         snap,
+        blob: None,
     }))
     .cast::<c_void>()
 }
@@ -327,7 +344,7 @@ pub(crate) unsafe fn get_fmu_state<I: Abi>(
                 *out = new_state(i, i.snapshot());
             } else {
                 match state_handle::<I>(i, func, *out) {
-                    Ok(h) => h.snap = i.snapshot(),
+                    Ok(h) => h.set(i.snapshot()),
                     Err(s) => return s,
                 }
             }
@@ -406,7 +423,7 @@ pub(crate) unsafe fn serialized_fmu_state_size<I: Abi>(
             };
             match state_handle::<I>(i, func, state) {
                 Ok(h) => {
-                    *size = i.serialize(&h.snap).len();
+                    *size = h.blob(i).len();
                     I::OK
                 }
                 Err(s) => s,
@@ -433,7 +450,7 @@ pub(crate) unsafe fn serialize_fmu_state<I: Abi>(
                 Ok(h) => h,
                 Err(s) => return s,
             };
-            let blob = i.serialize(&h.snap);
+            let blob = h.blob(i);
             if size != blob.len() {
                 return i.fail(
                     func,
@@ -447,7 +464,7 @@ pub(crate) unsafe fn serialize_fmu_state<I: Abi>(
             let Some(out) = slice_mut(bytes, size) else {
                 return i.fail(func, "serializedState[] is NULL");
             };
-            out.copy_from_slice(&blob);
+            out.copy_from_slice(blob);
             I::OK
         })
     }
@@ -487,7 +504,7 @@ pub(crate) unsafe fn deserialize_fmu_state<I: Abi>(
                 Err(e) => return i.fail(func, &e),
             };
             match target {
-                Some(h) => h.snap = snap,
+                Some(h) => h.set(snap),
                 None => *out = new_state(i, snap),
             }
             I::OK
