@@ -876,10 +876,13 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
         c"nonsense",
         c"",
     ];
+    // The instance's serialized state before the next call: the state after the last one
+    // (nothing but a call changes the instance, and a skipped call makes none), so each
+    // call costs one serialization, not two.
+    let mut before = h.snapshot().expect("fmi2GetFMUstate outside Fatal");
     while !b.done() && calls < 200 {
         calls += 1;
         let op = b.u8() % 26;
-        let before = h.snapshot().expect("fmi2GetFMUstate outside Fatal");
         let mut restored: Option<S> = None;
         // (function class, status)
         let (f, r): (F, StatusCode) = unsafe {
@@ -1224,6 +1227,7 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             "op {op} ({f:?}) status {r}"
         );
         state = predicted;
+        before = after;
     }
     // SAFETY: live states of this instance.
     unsafe {

@@ -704,10 +704,13 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
     };
     let mut state = S3::Instantiated;
     let mut calls = 0;
+    // The instance's serialized state before the next call: the state after the last one
+    // (nothing but a call changes the instance, and a skipped call makes none), so each
+    // call costs one serialization, not two.
+    let mut before = h.snapshot();
     while !b.done() && calls < 200 {
         calls += 1;
         let op = b.u8() % 16;
-        let before = h.snapshot();
         // what op 12, 13 and 15 did: the state restored, reset rather than terminate
         let mut restored: Option<S3> = None;
         let mut reset = false;
@@ -802,8 +805,9 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                     (a.set_fmu_state)(h.c, s)
                 }
                 13 => {
-                    // a state blob of this instance, corrupted at one byte (or not)
-                    let Some(mut blob) = h.snapshot() else {
+                    // a state blob of this instance (its serialized state now), corrupted at
+                    // one byte (or not)
+                    let Some(mut blob) = before.clone() else {
                         continue;
                     };
                     let i = b.u8() as usize;
@@ -893,6 +897,7 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             "op {op} ({call:?}) status {r} from state {state:?}"
         );
         state = predicted;
+        before = after;
     }
     for mut s in saved {
         // SAFETY: states of this instance.
