@@ -117,7 +117,17 @@ fn round_trips_restore_model_and_state_machine() {
         // GetFMUState into an existing state overwrites it
         assert_eq!(fmi3GetFMUState(c, &mut st2), OK);
         assert_eq!(observe(c), after_step);
-        assert_ne!(serialize(c, st2), blob);
+        let overwritten = serialize(c, st2);
+        assert_ne!(overwritten, blob);
+        assert_eq!(serialize(c, st2), overwritten, "serialized again: the same");
+        // DeserializeFMUState into an existing (serialized) state replaces it too
+        assert_eq!(
+            fmi3DeserializeFMUState(c, blob.as_ptr(), blob.len(), &mut st2),
+            OK
+        );
+        assert_eq!(serialize(c, st2), blob);
+        assert_eq!(fmi3GetFMUState(c, &mut st2), OK);
+        assert_eq!(serialize(c, st2), overwritten);
         // Reset, then restore a state of an initialized instance
         assert_eq!(fmi3Reset(c), OK);
         assert_eq!(fmi3SetFMUState(c, st), OK);
