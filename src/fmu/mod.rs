@@ -726,24 +726,36 @@ impl Model for ControllerFmu {
             (None, None)
         };
         r.finish()?;
-        // a state no run reaches: the layer refuses non-finite inputs and a sample that
-        // would leave the controller non-finite (found by controller3_state: such a blob
-        // was accepted and its outputs read NaN with fmi3OK)
-        let mut values = out.y[..p]
-            .iter()
-            .chain(&out.u_m[..m])
-            .chain(&out.held_u[..m]);
-        let times = [out.t_start, out.time];
-        let ctrl = out.ctrl.as_deref();
-        let ctrl_values = ctrl
+        // a state no run reaches: the layer refuses non-finite inputs and parameters, and
+        // a sample that would leave the controller non-finite (found by controller3_state:
+        // such blobs were accepted and their outputs read NaN with fmi3OK, once through
+        // the controller's state, once through `x_hat_0`, which is the output `x_hat`
+        // before the design)
+        let non_finite = {
+            let q = &out.params;
+            let params = [
+                &q.a, &q.b, &q.c, &q.a_m, &q.b_m, &q.k, &q.u_min, &q.u_max, &q.x_hat_0,
+            ]
             .into_iter()
-            .flat_map(|c| c.state.w.iter().chain(&c.state.z_hat).chain(&c.state.x_m));
-        if let Some(v) = values
-            .by_ref()
-            .chain(&times)
-            .chain(ctrl_values)
-            .find(|v| !v.is_finite())
-        {
+            .flatten()
+            .chain([&q.bandwidth, &q.sample_period]);
+            let times = [out.t_start, out.time];
+            let ctrl_values = out
+                .ctrl
+                .as_deref()
+                .into_iter()
+                .flat_map(|c| c.state.w.iter().chain(&c.state.z_hat).chain(&c.state.x_m));
+            out.y[..p]
+                .iter()
+                .chain(&out.u_m[..m])
+                .chain(&out.held_u[..m])
+                .chain(params)
+                .chain(&times)
+                .chain(ctrl_values)
+                .find(|v| !v.is_finite())
+                .copied()
+        };
+        if let Some(v) = non_finite {
             return Err(format!("serialized state holds the non-finite value {v}"));
         }
         Ok(out)
@@ -765,6 +777,53 @@ mod tests {
         let mut out = Vec::new();
         fmu.serialize(&mut out);
         out
+    }
+
+    /// A serialized state with a non-finite parameter (NaN, +-inf in any parameter
+    /// vector or scalar) is refused, designed or not: before the design `x_hat_0` is the
+    /// output `x_hat` (found by controller3_state: NaN in `x_hat_0` was accepted and read
+    /// with fmi3OK).
+    #[test]
+    fn a_state_with_a_non_finite_parameter_is_refused() {
+        let fresh = ControllerFmu::from_config(&Config::default_quanser()).unwrap();
+        let mut designed = fresh.clone();
+        designed.exit_initialization(&Quiet).unwrap();
+        for base in [&fresh, &designed] {
+            assert!(base.deserialize(&state_bytes(base)).is_ok());
+            let vectors: [fn(&mut Params) -> &mut Vec<f64>; 9] = [
+                |p| &mut p.a,
+                |p| &mut p.b,
+                |p| &mut p.c,
+                |p| &mut p.a_m,
+                |p| &mut p.b_m,
+                |p| &mut p.k,
+                |p| &mut p.u_min,
+                |p| &mut p.u_max,
+                |p| &mut p.x_hat_0,
+            ];
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for (i, field) in vectors.iter().enumerate() {
+                    let mut f = base.clone();
+                    field(&mut f.params)[0] = bad;
+                    let e = base.deserialize(&state_bytes(&f)).err();
+                    // (a designed state may be refused by its design first)
+                    let named = std::ptr::eq(base, &fresh);
+                    assert!(
+                        e.as_deref()
+                            .is_some_and(|e| !named || e.contains("non-finite")),
+                        "vector {i} = {bad}: {e:?}"
+                    );
+                }
+                for scalar in 0..2 {
+                    let mut f = base.clone();
+                    *[&mut f.params.bandwidth, &mut f.params.sample_period][scalar] = bad;
+                    assert!(
+                        base.deserialize(&state_bytes(&f)).is_err(),
+                        "scalar {scalar} = {bad}"
+                    );
+                }
+            }
+        }
     }
 
     /// The controller's own tolerance (`larger` for `f64::max`) is bit for bit the
