@@ -758,6 +758,19 @@ impl Model for ControllerFmu {
         if let Some(v) = non_finite {
             return Err(format!("serialized state holds the non-finite value {v}"));
         }
+        // and its outputs: finite stored values whose outputs overflow (`x_hat`, `sigma`
+        // of values near 1e308; found by controller3_state) are no state a run reaches
+        // either, and the layer would return them with OK
+        let outputs = out.table.description.variables.iter();
+        if let Some((name, x)) = outputs
+            .filter(|v| v.causality == fmi_layer::Causality::Output)
+            .map(|v| (&v.name, out.get_real(v.value_reference)))
+            .find(|(_, x)| !x.is_finite())
+        {
+            return Err(format!(
+                "serialized state gives the non-finite output {name} = {x}"
+            ));
+        }
         Ok(out)
     }
 }
@@ -777,6 +790,46 @@ mod tests {
         let mut out = Vec::new();
         fmu.serialize(&mut out);
         out
+    }
+
+    /// A serialized state of finite values whose outputs overflow is refused (found by
+    /// controller3_state: `x_hat` and `sigma` of stored values near 1e308 read -inf with
+    /// fmi3OK).
+    #[test]
+    fn a_state_with_a_non_finite_output_is_refused() {
+        let mut base = ControllerFmu::from_config(&Config::default_quanser()).unwrap();
+        base.exit_initialization(&Quiet).unwrap();
+        let outputs: Vec<u32> = base
+            .table
+            .description
+            .variables
+            .iter()
+            .filter(|v| v.causality == fmi_layer::Causality::Output)
+            .map(|v| v.value_reference)
+            .collect();
+        let mut found = 0;
+        for big in [1e300, 1e306, 1e308, -1e308, f64::MAX] {
+            for which in 0..2 {
+                let mut f = base.clone();
+                let c = f.ctrl.as_deref_mut().unwrap();
+                if which == 0 {
+                    c.state.w.fill(big);
+                } else {
+                    c.state.z_hat.fill(big);
+                }
+                if outputs.iter().all(|&vr| f.get_real(vr).is_finite()) {
+                    continue;
+                }
+                found += 1;
+                let e = base.deserialize(&state_bytes(&f)).err();
+                assert!(
+                    e.as_deref()
+                        .is_some_and(|e| e.contains("non-finite output")),
+                    "{big} in {which}: {e:?}"
+                );
+            }
+        }
+        assert!(found > 0, "no overflowing state was built");
     }
 
     /// A serialized state with a non-finite parameter (NaN, +-inf in any parameter
