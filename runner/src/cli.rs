@@ -181,7 +181,7 @@ pub struct RunArgs {
     /// Stop after this long (s) [default: until a stop signal / Ctrl-C; required with --fast].
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
-    /// Reference u_m(t): square:AMP:PERIOD, sine:AMP:HZ, step:AMP or csv:FILE.
+    /// Reference u_m(t): square:AMP:PERIOD, sine:AMP:HZ (HZ <= 1e6), step:AMP or csv:FILE.
     #[arg(long, value_name = "SPEC", default_value = "square:0.5:10")]
     pub reference: String,
     /// Set an FMU parameter (repeatable), e.g. --set observer_bandwidth=30 --set filter_order=1.

@@ -153,6 +153,10 @@ fn num(s: &str, what: &str, spec: &str) -> Result<f64, String> {
     Ok(x)
 }
 
+/// The largest frequency of a `sine:AMP:HZ` reference (1 MHz): `2 pi HZ t` stays finite
+/// for every `|t| < 2.8e301` s.
+pub const MAX_SINE_HZ: f64 = 1e6;
+
 impl FromStr for Reference {
     type Err = String;
 
@@ -179,6 +183,14 @@ impl FromStr for Reference {
                 let hz = num(f, "HZ", spec)?;
                 if hz < 0.0 {
                     return Err(format!("reference `{spec}`: HZ must be >= 0"));
+                }
+                // 2 pi HZ t overflowed to inf (sin: NaN) for a huge HZ at an ordinary t
+                // (found by the runner_reference fuzzer: sine:1:3e302 at t = 1e9); no
+                // sampled loop follows a reference faster than this anyway
+                if hz > MAX_SINE_HZ {
+                    return Err(format!(
+                        "reference `{spec}`: HZ must be at most {MAX_SINE_HZ:e} (a sampled loop cannot follow a faster sine)"
+                    ));
                 }
                 Ok(Reference::Sine {
                     amp: num(a, "AMP", spec)?,
@@ -218,8 +230,15 @@ mod tests {
             "step:",
             "csv:",
             "step:inf",
+            "sine:1:3e302",
+            "sine:1:1.000001e6",
         ] {
             assert!(bad.parse::<Reference>().is_err(), "{bad}");
+        }
+        // the fastest sine accepted is finite wherever the fuzz target evaluates it
+        let fast: Reference = "sine:1:1e6".parse().unwrap();
+        for t in [-1.0, 0.0, 0.25, 1.0, 1e9] {
+            assert!(fast.at(t).abs() <= 1.0, "{}", fast.at(t));
         }
     }
 

@@ -52,10 +52,18 @@ impl std::str::FromStr for Disturbance {
             ["none"] => Ok(Disturbance::None),
             ["case2"] => Ok(Disturbance::CaseII),
             ["const", a] => Ok(Disturbance::Const(num(a)?)),
-            ["sine", a, f] => Ok(Disturbance::Sine {
-                amp: num(a)?,
-                hz: num(f)?,
-            }),
+            ["sine", a, f] => {
+                let hz = num(f)?;
+                // as for the reference (crate::reference::MAX_SINE_HZ): 2 pi HZ t must
+                // stay finite, or the joint is driven by NaN
+                if hz.abs() > crate::reference::MAX_SINE_HZ {
+                    return Err(format!(
+                        "bad disturbance `{s}`: |HZ| must be at most {:e}",
+                        crate::reference::MAX_SINE_HZ
+                    ));
+                }
+                Ok(Disturbance::Sine { amp: num(a)?, hz })
+            }
             _ => Err(bad()),
         }
     }
@@ -285,5 +293,10 @@ mod tests {
             Disturbance::Const(0.1)
         );
         assert!("sine:1".parse::<Disturbance>().is_err());
+        // a huge frequency made 2 pi HZ t infinite: a NaN disturbance at t = 1e9
+        assert!("sine:1:3e302".parse::<Disturbance>().is_err());
+        assert!("sine:1:-3e302".parse::<Disturbance>().is_err());
+        let d: Disturbance = "sine:1:1e6".parse().unwrap();
+        assert!(d.at(1e9).is_finite());
     }
 }
