@@ -69,7 +69,10 @@ impl Reference {
                 // halves and a convex combination: no overflow for any finite samples
                 // (`v1 - v0` of +-1e308 was infinite; found by fuzzing, docs/fuzzing.md)
                 let w = ((t / 2.0 - t0 / 2.0) / (t1 / 2.0 - t0 / 2.0)).clamp(0.0, 1.0);
-                v0 * (1.0 - w) + v1 * w
+                // the rounding of the two products can leave the segment by an ulp (54 and
+                // 54 gave 54.00000000000001 at w = 1/3; found by fuzzing): clamped to it,
+                // which changes no value that was inside
+                (v0 * (1.0 - w) + v1 * w).clamp(v0.min(v1), v0.max(v1))
             }
         }
     }
@@ -269,6 +272,11 @@ mod tests {
         let r = Reference::from_csv_str("-1e308,0\n1e308,1\n", p).unwrap();
         assert!((r.at(0.0) - 0.5).abs() < 1e-12, "{}", r.at(0.0));
         assert!((r.at(5e307) - 0.75).abs() < 1e-12, "{}", r.at(5e307));
+        // a flat segment is flat: the convex combination rounded to 54.00000000000001
+        let r = Reference::from_csv_str("0,54\n2,54\n5,42\n", p).unwrap();
+        for t in [2.0 / 3.0, 0.5, 1.0 / 3.0, 1e-9] {
+            assert_eq!(r.at(t), 54.0, "at {t}");
+        }
         // ordinary tables: the same values as before
         let r = Reference::from_csv_str("0,0\n1,1\n3,-1\n", p).unwrap();
         assert!((r.at(0.5) - 0.5).abs() < 1e-15 && (r.at(2.0) - 0.0).abs() < 1e-15);
