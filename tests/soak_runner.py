@@ -304,9 +304,14 @@ def one_run(i, kind, seed, opts):
         expect[name] = (lambda text=text, ev_code=ev_code:
                         foot.startswith(text) and stop["kind"] == "signal"
                         and code == ev_code)
-    # a stall of the shared machine itself (> --max-skip periods) is a legitimate safety
-    # trip in any run; counted apart ("machine-stall"), it still has to be safe and logged
-    machine_stall = kind != "stall" and "SAFETY TRIP: stall:" in foot
+    # a stall of the shared machine itself is a legitimate safety stop in any run: more
+    # than --max-skip periods trip the loop, and more than the 0.1 s watchdog timeout (but
+    # fewer periods) expires the mock card's watchdog, whose next call then fails (seen
+    # under qemu on the loaded 2-core machine, a SIGINT run). Counted apart
+    # ("machine-stall"), such a run still has to be safe, guarded and logged.
+    watchdog_stall = (expired and "SAFETY TRIP: I/O error" in foot
+                      and "the watchdog has expired" in foot and guarded)
+    machine_stall = kind != "stall" and ("SAFETY TRIP: stall:" in foot or watchdog_stall)
     if stop and not machine_stall and not expect[kind]():
         problems.append(f"the stop does not match the fault: {foot!r}, exit {code}")
     outcome = ("energized-unguarded" if unsafe else
@@ -382,8 +387,9 @@ def main():
         print(f"  {k:13s} {len(rs):4d} runs; " + ", ".join(f"{o} {v}" for o, v in sorted(oc.items()))
               + "; exit " + ", ".join(f"{c}: {v}" for c, v in sorted(ec.items())))
     print(f"energized-and-unguarded exits: {unsafe}")
-    print("runs stopped by a stall of the machine itself (> --max-skip periods, not the "
-          f"injected fault): {sum(r['machine_stall'] for r in results)}")
+    print("runs stopped by a stall of the machine itself (> --max-skip periods, or the "
+          "watchdog expired by one; not the injected fault): "
+          f"{sum(r['machine_stall'] for r in results)}")
     print(f"runs with any violation (safety, log, stop record, exit code, fault match): {len(bad)}")
     shutil.rmtree(opts.workdir, ignore_errors=True) if not opts.keep else None
     sys.exit(1 if bad else 0)
