@@ -771,6 +771,11 @@ const NOT_RUN: &[(&str, &str, &str)] = &[
         "cd fuzz && nice cargo +nightly fuzz run TARGET -- -max_total_time=SECONDS -timeout=10 -rss_limit_mb=2048 -print_final_stats=1",
         "a template (TARGET, SECONDS), a nightly toolchain",
     ),
+    (
+        "docs/fuzzing.md",
+        "cd fuzz && /usr/bin/time -v nice cargo +nightly fuzz run TARGET /tmp/out/TARGET corpus/TARGET -- -max_total_time=600 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1",
+        "a template (TARGET), ten minutes a target, a nightly toolchain",
+    ),
 ];
 
 /// Every Markdown file of the repository (not under target/, .git/, .venv/ or fuzz
