@@ -35,10 +35,12 @@ pub fn put_f64(out: &mut Vec<u8>, v: f64) {
 
 /// Append a slice of `f64` (length as `u64`, then the values).
 pub fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
-    out.reserve(8 * (v.len() + 1));
     put_u64(out, v.len() as u64);
-    for x in v {
-        put_f64(out, *x);
+    // one resize and a store per value (not a capacity check and a copy per value)
+    let start = out.len();
+    out.resize(start + 8 * v.len(), 0);
+    for (b, x) in out[start..].chunks_exact_mut(8).zip(v) {
+        b.copy_from_slice(&x.to_bits().to_le_bytes());
     }
 }
 

@@ -108,25 +108,50 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     !c
 }
 
-/// Build the envelope.
+/// Build the envelope around `payload` (tests; the instances use [`encode_into`]).
+#[cfg(test)]
 pub(crate) fn encode<S: StateCode>(guid: &str, layer: &LayerState<S>, payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(MIN_LEN + guid.len() + payload.len());
+    let mut out = Vec::new();
+    encode_into(&mut out, guid, layer, |p| p.extend_from_slice(payload));
+    seal(&mut out);
+    out
+}
+
+/// Build the envelope but its CRC-32 ([`seal`] appends it) in `out` (cleared first),
+/// the payload written in place by `payload` (no copy of it, and no allocation when
+/// `out` has room).
+pub(crate) fn encode_into<S: StateCode>(
+    out: &mut Vec<u8>,
+    guid: &str,
+    layer: &LayerState<S>,
+    payload: impl FnOnce(&mut Vec<u8>),
+) {
+    out.clear();
+    // (room for a typical model's state: one allocation, not a doubling series)
+    out.reserve(MIN_LEN + guid.len() + 1024);
     out.extend_from_slice(&MAGIC);
-    put_u32(&mut out, FORMAT_VERSION);
+    put_u32(out, FORMAT_VERSION);
     put_u32(
-        &mut out,
+        out,
         u32::try_from(guid.len()).expect("GUID longer than 4 GiB"),
     );
     out.extend_from_slice(guid.as_bytes());
-    put_u64(&mut out, payload.len() as u64);
-    put_u8(&mut out, layer.state.code());
-    put_f64(&mut out, layer.start_time);
-    put_u8(&mut out, u8::from(layer.stop_time.is_some()));
-    put_f64(&mut out, layer.stop_time.unwrap_or(0.0));
-    out.extend_from_slice(payload);
-    let crc = crc32(&out);
-    put_u32(&mut out, crc);
-    out
+    let length_at = out.len();
+    put_u64(out, 0);
+    put_u8(out, layer.state.code());
+    put_f64(out, layer.start_time);
+    put_u8(out, u8::from(layer.stop_time.is_some()));
+    put_f64(out, layer.stop_time.unwrap_or(0.0));
+    let payload_at = out.len();
+    payload(out);
+    let n = (out.len() - payload_at) as u64;
+    out[length_at..length_at + 8].copy_from_slice(&n.to_le_bytes());
+}
+
+/// Append the CRC-32 of everything [`encode_into`] wrote: the envelope is complete.
+pub(crate) fn seal(out: &mut Vec<u8>) {
+    let crc = crc32(out);
+    put_u32(out, crc);
 }
 
 /// Check the envelope and split it into the layer fields and the model payload.

@@ -735,6 +735,57 @@ fn panic_in_model_is_fatal_not_abort() {
     }
 }
 
+/// `fmi2::abi::current_state` (the fuzzers' oracle) gives, but for the CRC-32 at the end, what `fmi2GetFMUstate`,
+/// `fmi2SerializedFMUstateSize` and `fmi2SerializeFMUstate` give, in every state it is
+/// asked in, reusing its buffer; and is refused where `fmi2GetFMUstate` is (Fatal).
+#[test]
+fn current_state_is_the_serialized_state_got_now() {
+    let sink = Sink::default();
+    let mut buf = Vec::new();
+    let current = |c: Component, buf: &mut Vec<u8>| unsafe {
+        fmi_layer::fmi2::abi::current_state::<common::Toy>(c, buf)
+    };
+    unsafe {
+        assert_eq!(current(null_mut(), &mut buf), ERROR);
+        let c = inst(&callbacks(&sink), Some("file:///tmp/toy"), 0);
+        let mut seen: Vec<Vec<u8>> = Vec::new();
+        let mut check = |c: Component, buf: &mut Vec<u8>| {
+            assert_eq!(current(c, buf), OK);
+            let full = blob(c);
+            let (body, crc) = full.split_at(full.len() - 4);
+            assert_eq!(*buf, body);
+            assert_eq!(crc, fmi_layer::envelope::crc32(body).to_le_bytes());
+            seen.push(buf.clone());
+        };
+        check(c, &mut buf);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        check(c, &mut buf);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        check(c, &mut buf);
+        step(c, 0.0, 1.0);
+        check(c, &mut buf);
+        assert_eq!(fmi2Terminate(c), OK);
+        check(c, &mut buf);
+        for (i, a) in seen.iter().enumerate() {
+            for b in &seen[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+        // refused with fmi2GetFMUstate after a caught panic
+        assert_eq!(fmi2Reset(c), OK);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        assert_eq!(fmi2SetReal(c, [U].as_ptr(), 1, [U_PANIC].as_ptr()), OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.1, 1), FATAL);
+        let mut s: FmuState = null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut s), ERROR);
+        assert_eq!(current(c, &mut buf), ERROR);
+        fmi2FreeInstance(c);
+    }
+}
+
 // ------------------------------------------------------------------ logging
 
 #[test]

@@ -300,3 +300,49 @@ fn states_left_from_event_mode_serialize_and_restore() {
         }
     }
 }
+
+/// `fmi3::abi::current_state` (the fuzzers' oracle) gives, but for the CRC-32 at the end, what `fmi3GetFMUState`,
+/// `fmi3SerializedFMUStateSize` and `fmi3SerializeFMUState` give, in every state it is
+/// asked in, reusing its buffer; and is refused where `fmi3GetFMUState` is.
+#[test]
+fn current_state_is_the_serialized_state_got_now() {
+    let sink = Sink::default();
+    let mut buf = Vec::new();
+    let current = |c: Fmi3Instance, buf: &mut Vec<u8>| unsafe {
+        fmi_layer::fmi3::abi::current_state::<M>(c, buf)
+    };
+    unsafe {
+        assert_eq!(current(null_mut(), &mut buf), ERROR);
+        let c = initialized_cs(&sink, true);
+        let mut seen = Vec::new();
+        let mut check = |c: Fmi3Instance, buf: &mut Vec<u8>| {
+            assert_eq!(current(c, buf), OK);
+            let full = snapshot_bytes(c);
+            let (body, crc) = full.split_at(full.len() - 4);
+            assert_eq!(*buf, body);
+            assert_eq!(crc, fmi_layer::envelope::crc32(body).to_le_bytes());
+            seen.push(buf.clone());
+        };
+        check(c, &mut buf);
+        assert_eq!(
+            fmi3SetFloat64(c, [v("x")].as_ptr(), 1, [0.75].as_ptr(), 1),
+            OK
+        );
+        check(c, &mut buf);
+        assert_eq!(fmi3EnterStepMode(c), OK);
+        check(c, &mut buf);
+        assert_eq!(do_step(c, 0.0, 0.25), OK);
+        check(c, &mut buf);
+        assert_eq!(fmi3Terminate(c), OK);
+        check(c, &mut buf);
+        assert_eq!(fmi3Reset(c), OK);
+        check(c, &mut buf);
+        // each state is a different blob (the comparison means something)
+        for (i, a) in seen.iter().enumerate() {
+            for b in &seen[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+        fmi3FreeInstance(c);
+    }
+}

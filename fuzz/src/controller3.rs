@@ -33,6 +33,9 @@ pub fn target() -> &'static Target {
             resources: Some(format!("{}/", dir.display())),
             scheduled: true,
             finite_outputs: true,
+            current_state: fmi_layer::fmi3::abi::current_state::<udesmc::fmu::ControllerFmu>,
+            // one second of 1 ms samples: each sample runs the same code
+            max_inner_steps: 1e3,
             // one sample per T_s
             inner_steps: |get, h| h / get("sample_period"),
         }

@@ -253,15 +253,27 @@ pub struct Target {
     /// `fmi2DoStep` of size `h` makes, from the current values (read by name).
     /// A step's time is proportional to it and neither FMU bounds it (a step over
     /// 1e300 s, or of 1e-3 s at `T_s` = 1e-300 s, runs for ever: docs/fuzzing.md,
-    /// "Open"); [`call_sequence`] skips steps above [`MAX_INNER_STEPS`].
+    /// "Open"); the bodies skip steps above [`Target::max_inner_steps`].
     pub inner_steps: InnerSteps,
+    /// The most inner steps of a step the bodies make (a step's time grows with them;
+    /// the controller's are samples, whose code is the same for each).
+    pub max_inner_steps: f64,
+    /// `fmi_layer::fmi2::abi::current_state` of the FMU's model: the instance's serialized
+    /// state without creating an FMU state, the oracle's fingerprint after every call.
+    pub current_state: CurrentState,
 }
 
 /// [`Target::inner_steps`]: `(read a Real by name, h) -> inner steps`.
 pub type InnerSteps = fn(&dyn Fn(&str) -> f64, f64) -> f64;
 
-/// Steps of more inner steps than this are not made by [`call_sequence`].
-pub const MAX_INNER_STEPS: f64 = 1e5;
+/// [`Target::current_state`].
+pub type CurrentState = unsafe fn(Component, &mut Vec<u8>) -> StatusCode;
+
+/// The most calls [`call_sequence`] makes of one input: the oracle serializes the
+/// instance after every call, and with 64 calls the target runs above 1000 inputs a
+/// CPU-second (docs/fuzzing.md, "Issue 19, item 5, again"). 64 calls reach every state
+/// of the table and every FMU-state operation on states taken in it.
+pub const MAX_CALLS: usize = 64;
 
 /// Value references by base type.
 struct Vrs {
@@ -385,6 +397,9 @@ struct Host<'t> {
     c: Component,
     _cb: Box<CallbackFunctions>,
     _log: Box<usize>,
+    /// The FMU state [`Host::snapshot`] gets into (NULL until the first snapshot),
+    /// freed with the instance.
+    snap: std::cell::Cell<FmuState>,
 }
 
 impl<'t> Host<'t> {
@@ -415,6 +430,7 @@ impl<'t> Host<'t> {
             c,
             _cb: cb,
             _log: log,
+            snap: std::cell::Cell::new(null_mut()),
         }
     }
 
@@ -423,19 +439,35 @@ impl<'t> Host<'t> {
     }
 
     /// The serialized current state of the instance, `None` where fmi2GetFMUstate is
-    /// refused. Used as its fingerprint: a refused call must leave it unchanged.
+    /// refused. Used as its fingerprint: a refused call must leave it unchanged. Got
+    /// into the one FMU state this host keeps for it (`fmi2GetFMUstate` with a non-NULL
+    /// state overwrites that state), so a snapshot allocates no state handle.
     fn snapshot(&self) -> Option<Vec<u8>> {
-        let mut s: FmuState = null_mut();
-        // SAFETY: live instance, valid out-pointers.
+        let mut s = self.snap.get();
+        // SAFETY: live instance, `s` NULL or a live state of this instance.
         unsafe {
             if (self.api().get_fmu_state)(self.c, &mut s) != OK {
-                assert!(s.is_null());
+                assert_eq!(
+                    s,
+                    self.snap.get(),
+                    "a refused fmi2GetFMUstate changed the state"
+                );
                 return None;
             }
-            let blob = self.serialize(s);
-            assert_eq!((self.api().free_fmu_state)(self.c, &mut s), OK);
-            assert!(s.is_null(), "fmi2FreeFMUstate leaves the pointer set");
-            Some(blob)
+            assert!(!s.is_null());
+            self.snap.set(s);
+            Some(self.serialize(s))
+        }
+    }
+
+    /// [`Host::snapshot`] as `fmi_layer::fmi2::abi::current_state` gives it (the same
+    /// bytes and status, without creating an FMU state: what the call-sequence oracle
+    /// takes after every call), into `out`, reusing its buffer.
+    fn current_into(&self, out: &mut Option<Vec<u8>>) {
+        let mut buf = out.take().unwrap_or_default();
+        // SAFETY: live instance.
+        if unsafe { (self.t.current_state)(self.c, &mut buf) } == OK {
+            *out = Some(buf);
         }
     }
 
@@ -516,17 +548,24 @@ impl std::ops::Deref for Pooled {
 }
 
 impl Drop for Pooled {
+    /// Back to the pool after `fmi2Reset` (dropped if refused): what the input allocated
+    /// in the instance is freed within the input, so libFuzzer's leak check (which
+    /// re-runs every input that allocated more than it freed) does not run for it.
     fn drop(&mut self) {
         if let Some(h) = self.0.take() {
-            POOL.with(|p| p.borrow_mut().push(h));
+            // SAFETY: a live instance of this thread.
+            if unsafe { (h.api().reset)(h.c) } == OK {
+                POOL.with(|p| p.borrow_mut().push(h));
+            }
         }
     }
 }
 
 impl Host<'static> {
     /// An instance as freshly instantiated with `logging_on`: one this thread used for an
-    /// earlier input, after `fmi2Reset` and `fmi2SetDebugLogging(logging_on)` of every
-    /// category (what `fmi2Reset` keeps), or a new one. Instantiating (reading and
+    /// earlier input (reset when it came back, see [`Pooled`]), after
+    /// `fmi2SetDebugLogging(logging_on)` of every category (what `fmi2Reset` keeps), or a
+    /// new one. Instantiating (reading and
     /// parsing the configuration, building the tables) for every input would dominate
     /// the fuzzer's time.
     fn reused(t: &'static Target, logging_on: bool) -> Pooled {
@@ -538,8 +577,7 @@ impl Host<'static> {
         if let Some(h) = kept {
             // SAFETY: a live instance of this thread.
             let ok = unsafe {
-                (h.api().reset)(h.c) == OK
-                    && (h.api().set_debug_logging)(h.c, c_int::from(logging_on), 0, null()) == OK
+                (h.api().set_debug_logging)(h.c, c_int::from(logging_on), 0, null()) == OK
             };
             if ok {
                 return Pooled(Some(h));
@@ -551,8 +589,14 @@ impl Host<'static> {
 
 impl Drop for Host<'_> {
     fn drop(&mut self) {
-        // SAFETY: live instance, freed once.
-        unsafe { (self.t.api.free_instance)(self.c) }
+        // SAFETY: live instance and its state, each freed once.
+        unsafe {
+            let mut s = self.snap.get();
+            if !s.is_null() {
+                assert_eq!((self.t.api.free_fmu_state)(self.c, &mut s), OK);
+            }
+            (self.t.api.free_instance)(self.c)
+        }
     }
 }
 
@@ -693,7 +737,7 @@ unsafe fn exercise(h: &Host) {
         }
         for _ in 0..3 {
             let n = (h.t.inner_steps)(&|name| h.real(name), 1e-3);
-            if n.is_nan() || n > MAX_INNER_STEPS {
+            if n.is_nan() || n > h.t.max_inner_steps {
                 break; // (restored parameters that make a step run for ever)
             }
             let t = h.time().unwrap_or(0.0);
@@ -878,9 +922,12 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
     ];
     // The instance's serialized state before the next call: the state after the last one
     // (nothing but a call changes the instance, and a skipped call makes none), so each
-    // call costs one serialization, not two.
-    let mut before = h.snapshot().expect("fmi2GetFMUstate outside Fatal");
-    while !b.done() && calls < 200 {
+    // call costs one serialization, not two. Taken by `current_state` (no FMU state
+    // created, no CRC), checked against the FMI calls at the end.
+    let mut after_buf = None;
+    h.current_into(&mut after_buf);
+    let mut before = after_buf.take().expect("fmi2GetFMUstate outside Fatal");
+    while !b.done() && calls < MAX_CALLS {
         calls += 1;
         let op = b.u8() % 26;
         let mut restored: Option<S> = None;
@@ -1000,7 +1047,7 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                     let hh = b.f64();
                     if state == S::StepComplete && hh.is_finite() && hh > 0.0 {
                         let n = (t.inner_steps)(&|name| h.real(name), hh);
-                        if n.is_nan() || n > MAX_INNER_STEPS {
+                        if n.is_nan() || n > h.t.max_inner_steps {
                             continue; // a step that would run for minutes or for ever
                         }
                     }
@@ -1189,7 +1236,8 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             r != DISCARD || f == F::Status,
             "op {op} ({f:?}): fmi2Discard"
         );
-        let after = h.snapshot().expect("fmi2GetFMUstate outside Fatal");
+        h.current_into(&mut after_buf);
+        let after = after_buf.take().expect("fmi2GetFMUstate outside Fatal");
         let ok = allowed(f, state);
         if !ok {
             assert_eq!(
@@ -1227,8 +1275,13 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             "op {op} ({f:?}) status {r}"
         );
         state = predicted;
-        before = after;
+        after_buf = Some(std::mem::replace(&mut before, after));
     }
+    let blob = h.snapshot().expect("fmi2GetFMUstate outside Fatal");
+    assert!(
+        blob.len() == before.len() + 4 && blob.starts_with(&before),
+        "fmi2GetFMUstate and fmi2SerializeFMUstate give another state than current_state"
+    );
     // SAFETY: live states of this instance.
     unsafe {
         for slot in &mut slots {

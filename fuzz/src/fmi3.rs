@@ -165,16 +165,28 @@ pub struct Target {
     /// asserted by the bodies when set.
     pub finite_outputs: bool,
     /// Inner steps (controller samples, plant substeps) of a step of size `h`, from the
-    /// current values read by name; steps above [`MAX_INNER_STEPS`] are not made.
+    /// current values read by name; steps above [`Target::max_inner_steps`] are not made.
     pub inner_steps: InnerSteps,
+    /// The most inner steps of a step the bodies make (a step's time grows with them;
+    /// the controller's are samples, whose code is the same for each; the FMUs refuse
+    /// steps above 1e7 themselves).
+    pub max_inner_steps: f64,
+    /// `fmi_layer::fmi3::abi::current_state` of the FMU's model: the instance's serialized
+    /// state without creating an FMU state, the oracle's fingerprint after every call.
+    pub current_state: CurrentState,
 }
 
 /// [`Target::inner_steps`]: `(read a Float64 by name, h) -> inner steps`.
 pub type InnerSteps = fn(&dyn Fn(&str) -> f64, f64) -> f64;
 
-/// Steps of more inner steps than this are not made by the bodies (the FMUs refuse
-/// steps above 1e7 themselves; this keeps the fuzzer fast).
-pub const MAX_INNER_STEPS: f64 = 1e5;
+/// [`Target::current_state`].
+pub type CurrentState = unsafe fn(Fmi3Instance, &mut Vec<u8>) -> StatusCode3;
+
+/// The most calls [`call_sequence`] makes of one input: the oracle serializes the
+/// instance after every call, and an FMI 3.0 call does more than an FMI 2.0 one (whole
+/// arrays set, each checked by a design); with 32 calls the target runs above 1000
+/// inputs a CPU-second (docs/fuzzing.md, "Issue 19, item 5, again").
+pub const MAX_CALLS: usize = 32;
 
 /// Value references by type, and the number of values of each.
 struct Vrs {
@@ -222,6 +234,9 @@ struct Host<'t> {
     c: Fmi3Instance,
     /// The interface: Scheduled Execution, event mode used.
     kind: (bool, bool),
+    /// The FMU state [`Host::snapshot`] gets into (NULL until the first snapshot),
+    /// freed with the instance.
+    snap: std::cell::Cell<FmuState3>,
 }
 
 impl<'t> Host<'t> {
@@ -277,6 +292,7 @@ impl<'t> Host<'t> {
             t,
             c,
             kind: (se, event_mode),
+            snap: std::cell::Cell::new(null_mut()),
         })
     }
 
@@ -284,18 +300,35 @@ impl<'t> Host<'t> {
         &self.t.api
     }
 
-    /// The instance's serialized FMU state (`None` when it cannot give one now).
+    /// The instance's serialized FMU state (`None` when it cannot give one now), got
+    /// into the one FMU state this host keeps for it (`fmi3GetFMUState` with a non-NULL
+    /// state overwrites that state), so a snapshot allocates no state handle.
     fn snapshot(&self) -> Option<Vec<u8>> {
-        let mut s: FmuState3 = null_mut();
-        // SAFETY: live instance, valid out-pointers.
+        let mut s = self.snap.get();
+        // SAFETY: live instance, `s` NULL or a live state of this instance.
         unsafe {
             if (self.api().get_fmu_state)(self.c, &mut s) != OK {
+                assert_eq!(
+                    s,
+                    self.snap.get(),
+                    "a refused fmi3GetFMUState changed the state"
+                );
                 return None;
             }
-            let b = self.serialize(s);
-            assert_eq!((self.api().free_fmu_state)(self.c, &mut s), OK);
-            assert!(s.is_null(), "fmi3FreeFMUState leaves the pointer set");
-            Some(b)
+            assert!(!s.is_null());
+            self.snap.set(s);
+            Some(self.serialize(s))
+        }
+    }
+
+    /// [`Host::snapshot`] as `fmi_layer::fmi3::abi::current_state` gives it (the same
+    /// bytes and status, without creating an FMU state: what the call-sequence oracle
+    /// takes after every call), into `out`, reusing its buffer.
+    fn current_into(&self, out: &mut Option<Vec<u8>>) {
+        let mut buf = out.take().unwrap_or_default();
+        // SAFETY: live instance.
+        if unsafe { (self.t.current_state)(self.c, &mut buf) } == OK {
+            *out = Some(buf);
         }
     }
 
@@ -327,7 +360,7 @@ impl<'t> Host<'t> {
 
     fn step_ok(&self, h: f64) -> bool {
         let n = (self.t.inner_steps)(&|name| self.real(name), h);
-        !n.is_nan() && n <= MAX_INNER_STEPS
+        !n.is_nan() && n <= self.t.max_inner_steps
     }
 
     /// # Safety
@@ -423,17 +456,23 @@ impl std::ops::Deref for Pooled {
 }
 
 impl Drop for Pooled {
+    /// Back to the pool after `fmi3Reset` (dropped if refused): what the input allocated
+    /// in the instance is freed within the input, so libFuzzer's leak check (which
+    /// re-runs every input that allocated more than it freed) does not run for it.
     fn drop(&mut self) {
         if let Some(h) = self.0.take() {
-            POOL.with(|p| p.borrow_mut().push(h));
+            // SAFETY: a live instance of this thread.
+            if unsafe { (h.api().reset)(h.c) } == OK {
+                POOL.with(|p| p.borrow_mut().push(h));
+            }
         }
     }
 }
 
 impl Host<'static> {
     /// An instance of this interface as freshly instantiated with `logging_on`: one this
-    /// thread used for an earlier input, after `fmi3Reset` and `fmi3SetDebugLogging` of
-    /// every category (what `fmi3Reset` keeps), or a new one (`None`: the FMU does not
+    /// thread used for an earlier input (reset when it came back, see [`Pooled`]), after
+    /// `fmi3SetDebugLogging` of every category (what `fmi3Reset` keeps), or a new one (`None`: the FMU does not
     /// have the interface). Instantiating for every input would dominate the fuzzer's time.
     fn reused(t: &'static Target, se: bool, event_mode: bool, logging_on: bool) -> Option<Pooled> {
         let kept = POOL.with(|p| {
@@ -446,9 +485,7 @@ impl Host<'static> {
         if let Some(h) = kept {
             let on = Boolean3::from(logging_on);
             // SAFETY: a live instance of this thread.
-            let ok = unsafe {
-                (h.api().reset)(h.c) == OK && (h.api().set_debug_logging)(h.c, on, 0, null()) == OK
-            };
+            let ok = unsafe { (h.api().set_debug_logging)(h.c, on, 0, null()) == OK };
             if ok {
                 return Some(Pooled(Some(h)));
             }
@@ -459,8 +496,14 @@ impl Host<'static> {
 
 impl Drop for Host<'_> {
     fn drop(&mut self) {
-        // SAFETY: live instance, freed once.
-        unsafe { (self.t.api.free_instance)(self.c) }
+        // SAFETY: live instance and its state, each freed once.
+        unsafe {
+            let mut s = self.snap.get();
+            if !s.is_null() {
+                assert_eq!((self.t.api.free_fmu_state)(self.c, &mut s), OK);
+            }
+            (self.t.api.free_instance)(self.c)
+        }
     }
 }
 
@@ -706,9 +749,12 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
     let mut calls = 0;
     // The instance's serialized state before the next call: the state after the last one
     // (nothing but a call changes the instance, and a skipped call makes none), so each
-    // call costs one serialization, not two.
-    let mut before = h.snapshot();
-    while !b.done() && calls < 200 {
+    // call costs one serialization, not two. Taken by `current_state` (no FMU state
+    // created, no CRC), checked against the FMI calls at the end.
+    let mut before = None;
+    h.current_into(&mut before);
+    let mut after = None;
+    while !b.done() && calls < MAX_CALLS {
         calls += 1;
         let op = b.u8() % 16;
         // what op 12, 13 and 15 did: the state restored, reset rather than terminate
@@ -810,6 +856,8 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                     let Some(mut blob) = before.clone() else {
                         continue;
                     };
+                    let crc = fmi_layer::envelope::crc32(&blob);
+                    blob.extend_from_slice(&crc.to_le_bytes());
                     let i = b.u8() as usize;
                     let x = b.u8();
                     if i < blob.len() {
@@ -852,7 +900,7 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             matches!(r, OK | WARNING | DISCARD | ERROR),
             "op {op}: status {r}"
         );
-        let after = h.snapshot();
+        h.current_into(&mut after);
         if r == ERROR && !may_change_on_error(op) {
             assert!(
                 after == before,
@@ -897,8 +945,13 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
             "op {op} ({call:?}) status {r} from state {state:?}"
         );
         state = predicted;
-        before = after;
+        std::mem::swap(&mut before, &mut after);
     }
+    let blob = h.snapshot();
+    assert!(
+        blob.as_deref().map(|b| &b[..b.len().saturating_sub(4)]) == before.as_deref(),
+        "fmi3GetFMUState and fmi3SerializeFMUState give another state than current_state"
+    );
     for mut s in saved {
         // SAFETY: states of this instance.
         unsafe {

@@ -26,6 +26,9 @@ pub fn target() -> &'static Target {
         scheduled: false,
         // a set, step or restored state that would make an output non-finite is refused
         finite_outputs: true,
+        current_state: fmi_layer::fmi3::abi::current_state::<flexjoint::fmu::FlexibleJointFmu>,
+        // as many as before issue 19's item 5 (the plant's call targets were not in it)
+        max_inner_steps: 1e5,
         // the integrator's substeps
         inner_steps: |get, h| {
             let p = flexjoint::physics::JointParams {

@@ -459,10 +459,36 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat) -> Option<Mat> {
 }
 
 /// Matrix 2-norm (largest singular value).
+///
+/// A single column (the certificate's `F^k G_e` of a one-input plant, a million of them
+/// for a short sample period) is computed without the SVD, by the arithmetic nalgebra's
+/// SVD does for it, so that the result is the same bits (its scaling by the largest
+/// modulus, the Householder reflection's `sqrt` of the sum of squares, the scale undone;
+/// `tests::the_column_norm_is_the_svd_bit_for_bit`).
 pub fn norm2(a: &Mat) -> f64 {
     if a.is_empty() {
         return 0.0;
     }
+    if a.ncols() == 1 {
+        return column_norm2(a);
+    }
+    norm2_by_svd(a)
+}
+
+/// [`norm2`] of a non-empty single column.
+fn column_norm2(a: &Mat) -> f64 {
+    let amax = a.camax();
+    let r = if amax == 0.0 {
+        a.norm_squared().sqrt()
+    } else {
+        a.unscale(amax).norm_squared().sqrt()
+    };
+    let s = (r * amax).abs();
+    max_or_nan(0.0, s)
+}
+
+/// [`norm2`] by the SVD, for any shape.
+fn norm2_by_svd(a: &Mat) -> f64 {
     match svd(a.clone(), false) {
         Some(s) => s.singular_values.iter().copied().fold(0.0, max_or_nan),
         None => f64::NAN,
@@ -494,6 +520,60 @@ mod tests {
 
     fn c(re: f64, im: f64) -> Complex<f64> {
         Complex::new(re, im)
+    }
+
+    /// Both NaN, or the same bits.
+    fn same(a: f64, b: f64) -> bool {
+        (a.is_nan() && b.is_nan()) || a.to_bits() == b.to_bits()
+    }
+
+    #[test]
+    fn the_column_norm_is_the_svd_bit_for_bit() {
+        // special values and magnitudes across the range, signs, zeros, lengths 1..=9
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            3.0,
+            1e-310,
+            5e-324,
+            f64::MIN_POSITIVE,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for n in 1..=3 {
+            let mut idx = vec![0usize; n];
+            loop {
+                let v: Vec<f64> = idx.iter().map(|&i| special[i]).collect();
+                let m = Mat::from_column_slice(n, 1, &v);
+                assert!(same(column_norm2(&m), norm2_by_svd(&m)), "{v:?}");
+                // next combination
+                let mut k = 0;
+                while k < n {
+                    idx[k] += 1;
+                    if idx[k] < special.len() {
+                        break;
+                    }
+                    idx[k] = 0;
+                    k += 1;
+                }
+                if k == n {
+                    break;
+                }
+            }
+        }
+        proptest::proptest!(proptest::prelude::ProptestConfig::with_cases(20_000), |(
+            v in proptest::collection::vec((-1.0f64..1.0, -320i32..309), 1..10)
+        )| {
+            let v: Vec<f64> = v.iter().map(|&(x, e)| x * 10f64.powi(e)).collect();
+            let m = Mat::from_column_slice(v.len(), 1, &v);
+            proptest::prop_assert!(same(column_norm2(&m), norm2_by_svd(&m)), "{:?}", v);
+        });
     }
 
     #[test]

@@ -10,17 +10,16 @@
 //! its bits: `-0.0` and `0.0` are different keys); a refusal is kept too, with its
 //! message. The [`CAPACITY`] most recently used parameter sets are kept.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use super::Params;
+use super::recent::Recent;
 use crate::design::{self, Design};
 
 /// How many parameter sets are kept.
 pub const CAPACITY: usize = 8;
 
-type Entry = (Vec<u8>, Result<Arc<Design>, String>);
-
-static CACHE: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
+static CACHE: Recent<Result<Arc<Design>, String>> = Recent::new(CAPACITY);
 
 /// The design of `params` (whose specification is `spec`), or the design's refusal
 /// (`DesignError`'s message): computed on the first call for these parameters, then
@@ -28,21 +27,9 @@ static CACHE: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
 pub fn design_of(params: &Params, spec: &design::DesignSpec) -> Result<Arc<Design>, String> {
     let mut key = Vec::new();
     params.serialize(&mut key);
-    // a poisoned lock (a panic while it was held: never inside the design, which runs
-    // unlocked) only means a lost entry: the cache is rebuilt
-    let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some(i) = cache.iter().position(|(k, _)| *k == key) {
-        let e = cache.remove(i);
-        let r = e.1.clone();
-        cache.insert(0, e);
-        return r;
-    }
-    drop(cache);
-    let r = design::design(spec)
-        .map(Arc::new)
-        .map_err(|e| e.to_string());
-    let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
-    cache.insert(0, (key, r.clone()));
-    cache.truncate(CAPACITY);
-    r
+    CACHE.get_or_compute(key, || {
+        design::design(spec)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    })
 }

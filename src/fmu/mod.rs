@@ -30,6 +30,7 @@
 
 pub mod designs;
 mod params;
+mod recent;
 mod variables;
 
 use std::path::Path;
@@ -377,8 +378,15 @@ impl Model for ControllerFmu {
                 include_str!("../../configs/quanser-2dsfj.toml").to_string()
             }
         };
-        let cfg = Config::from_toml_str(&text)?;
-        Self::from_config(&cfg)
+        // A fresh instance is a deterministic function of the configuration's text: it is
+        // parsed, checked and its variable table (with the GUID) built once per process
+        // for each of the last few texts, and cloned for every instantiation after the
+        // first (a master that instantiates the same FMU many times, a host's refused
+        // instantiation with a wrong GUID, a fuzzer's).
+        static INSTANCES: recent::Recent<Result<ControllerFmu, String>> = recent::Recent::new(4);
+        INSTANCES.get_or_compute(text.as_bytes().to_vec(), || {
+            Self::from_config(&Config::from_toml_str(&text)?)
+        })
     }
 
     fn description(&self) -> &ModelDescription {
@@ -784,6 +792,38 @@ mod tests {
     impl Log for Quiet {
         fn info(&self, _: &str, _: &str) {}
         fn warning(&self, _: &str) {}
+    }
+
+    /// A second instantiation of one configuration text shares the first one's table
+    /// (cloned from the cache, not parsed and built again); another text gets its own; a
+    /// refused text is refused again with the same message.
+    #[test]
+    fn instantiation_builds_each_configuration_once() {
+        let dir = std::env::temp_dir().join(format!("udesmc-instances-{}", std::process::id()));
+        let (one, two, bad) = (dir.join("one"), dir.join("two"), dir.join("bad"));
+        let text = include_str!("../../configs/quanser-2dsfj.toml");
+        for (d, t) in [
+            (&one, text.to_string()),
+            (&two, format!("{text}\n# another text\n")),
+            (&bad, "sample_period = -1\n".to_string()),
+        ] {
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join(CONFIG_FILE), t).unwrap();
+        }
+        let a = ControllerFmu::instantiate(Some(&one), &Quiet).unwrap();
+        let b = ControllerFmu::instantiate(Some(&one), &Quiet).unwrap();
+        let c = ControllerFmu::instantiate(Some(&two), &Quiet).unwrap();
+        assert!(Arc::ptr_eq(&a.table, &b.table));
+        assert!(!Arc::ptr_eq(&a.table, &c.table));
+        assert_eq!(state_bytes(&a), state_bytes(&b));
+        let e1 = ControllerFmu::instantiate(Some(&bad), &Quiet)
+            .err()
+            .unwrap();
+        let e2 = ControllerFmu::instantiate(Some(&bad), &Quiet)
+            .err()
+            .unwrap();
+        assert_eq!(e1, e2);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     fn state_bytes(fmu: &ControllerFmu) -> Vec<u8> {

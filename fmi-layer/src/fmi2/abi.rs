@@ -335,6 +335,20 @@ pub unsafe fn set_string<M: Model>(
     }
 }
 
+/// Not an FMI function: the bytes `fmi2SerializeFMUstate` would write for the state
+/// `fmi2GetFMUstate` would get now but the last four (the CRC-32 of the others), in
+/// `out`, and the status `fmi2GetFMUstate` would return, without creating the state (no
+/// copy of the model, no handle, no checksum). For test hosts that compare the whole
+/// instance state after every call (the fuzzers' oracle); `fmi-layer/tests/behaviour.rs`
+/// checks it against the three calls.
+///
+/// # Safety
+/// FMI 2.0 pointer contract for `c`.
+pub unsafe fn current_state<M: Model>(c: Component, out: &mut Vec<u8>) -> StatusCode {
+    // SAFETY: forwarded contract.
+    unsafe { shared::current_state::<Instance<M>>(c, Func::GetFMUstate, out) }
+}
+
 /// `fmi2GetFMUstate`: a new state if `*state` is NULL, else `*state` is overwritten.
 ///
 /// # Safety

@@ -829,6 +829,16 @@ impl<M: Model> Instance<M> {
     }
 }
 
+impl<M: Model> Instance<M> {
+    /// The serialized form of a state (`model`, `layer`) in `out` (see
+    /// [`crate::envelope`]).
+    fn encode(&self, model: &M, layer: &LayerState, out: &mut Vec<u8>) {
+        envelope::encode_into(out, &self.desc().guid, layer, |payload| {
+            model.serialize(payload)
+        });
+    }
+}
+
 impl<M: Model> crate::shared::abi::Abi for Instance<M> {
     type Model = M;
     type Func = Func;
@@ -883,10 +893,14 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
 
     /// The serialized form of `s` (see [`crate::envelope`]).
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        // (room for a typical model's state: one allocation, not a doubling series)
-        let mut payload = Vec::with_capacity(1024);
-        s.model.serialize(&mut payload);
-        envelope::encode(&self.desc().guid, &s.layer, &payload)
+        let mut out = Vec::new();
+        self.encode(&s.model, &s.layer, &mut out);
+        envelope::seal(&mut out);
+        out
+    }
+
+    fn serialize_current(&self, out: &mut Vec<u8>) {
+        self.encode(&self.core.model, &self.layer, out);
     }
 
     /// Parse a serialized state; nothing is modified.

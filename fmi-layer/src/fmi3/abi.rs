@@ -641,6 +641,13 @@ fmu_state! {
     serialize_fmu_state SerializeFMUState (state: FmuState3, out: *mut u8, size: usize);
     /// `fmi3DeserializeFMUState`: a corrupted blob is refused and nothing changes.
     deserialize_fmu_state DeserializeFMUState (bytes: *const u8, size: usize, state: *mut FmuState3);
+    /// Not an FMI function: the bytes `fmi3SerializeFMUState` would write for the state
+    /// `fmi3GetFMUState` would get now but the last four (the CRC-32 of the others), in
+    /// `out`, and the status `fmi3GetFMUState` would return, without creating the state
+    /// (no copy of the model, no handle, no checksum). For test hosts that compare the
+    /// whole instance state after every call (the fuzzers' oracle);
+    /// `fmi-layer/tests/fmi3_fmu_state.rs` checks it against the three calls.
+    current_state GetFMUState (out: &mut Vec<u8>);
 }
 
 /// Export the whole FMI 3.0 API (Co-Simulation and, for models with clocks, Scheduled

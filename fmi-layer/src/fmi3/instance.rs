@@ -1225,6 +1225,33 @@ fn element_name(vars: &Fmi3Description, vr: &[u32], k: usize) -> String {
     format!("value #{k}")
 }
 
+impl<M: Model> Instance<M> {
+    /// The serialized form of a state (`model`, `layer`) in `out`: the shared envelope
+    /// ([`crate::envelope`]) with the instantiation token in its GUID field, the FMI
+    /// 2.0-level state there, and a payload of the FMI 3.0 layer fields ([`LAYER3_MAGIC`],
+    /// state, interface, clocks) followed by the model's own serialization.
+    fn encode(&self, model: &M, l: &Layer3, out: &mut Vec<u8>) {
+        let layer = LayerState {
+            state: coarse(l.state),
+            start_time: l.start_time,
+            stop_time: l.stop_time,
+        };
+        envelope::encode_into(out, &self.vars.instantiation_token, &layer, |payload| {
+            payload.extend_from_slice(&LAYER3_MAGIC);
+            put_u8(payload, l.state.code());
+            put_u8(payload, self.kind.code());
+            put_u32(payload, l.clocks.len() as u32);
+            for c in &l.clocks {
+                put_u8(payload, u8::from(c.active));
+                put_u8(payload, u8::from(c.ticked));
+                put_u8(payload, u8::from(c.reported.is_some()));
+                put_f64(payload, f64::from_bits(c.reported.unwrap_or(0)));
+            }
+            model.serialize(payload);
+        });
+    }
+}
+
 impl<M: Model> crate::shared::abi::Abi for Instance<M> {
     type Model = M;
     type Func = Func3;
@@ -1281,30 +1308,16 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
         self.layer = s.layer.clone();
     }
 
-    /// The serialized form of `s`: the shared envelope ([`crate::envelope`]) with the
-    /// instantiation token in its GUID field, the FMI 2.0-level state there, and a payload
-    /// of the FMI 3.0 layer fields ([`LAYER3_MAGIC`], state, interface, clocks) followed by
-    /// the model's own serialization.
+    /// The serialized form of `s` (see [`Instance::encode`]).
     fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        // (room for a typical model's state: one allocation, not a doubling series)
-        let mut payload = Vec::with_capacity(1024);
-        payload.extend_from_slice(&LAYER3_MAGIC);
-        put_u8(&mut payload, s.layer.state.code());
-        put_u8(&mut payload, self.kind.code());
-        put_u32(&mut payload, s.layer.clocks.len() as u32);
-        for c in &s.layer.clocks {
-            put_u8(&mut payload, u8::from(c.active));
-            put_u8(&mut payload, u8::from(c.ticked));
-            put_u8(&mut payload, u8::from(c.reported.is_some()));
-            put_f64(&mut payload, f64::from_bits(c.reported.unwrap_or(0)));
-        }
-        s.model.serialize(&mut payload);
-        let layer = LayerState {
-            state: coarse(s.layer.state),
-            start_time: s.layer.start_time,
-            stop_time: s.layer.stop_time,
-        };
-        envelope::encode(&self.vars.instantiation_token, &layer, &payload)
+        let mut out = Vec::new();
+        self.encode(&s.model, &s.layer, &mut out);
+        envelope::seal(&mut out);
+        out
+    }
+
+    fn serialize_current(&self, out: &mut Vec<u8>) {
+        self.encode(&self.core.model, &self.layer, out);
     }
 
     /// Parse a serialized state; nothing is modified.

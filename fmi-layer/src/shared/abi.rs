@@ -55,6 +55,10 @@ pub(crate) trait Abi: Sized {
     fn restore(&mut self, snap: &Self::Snapshot);
     /// The serialized form of `snap`.
     fn serialize(&self, snap: &Self::Snapshot) -> Vec<u8>;
+    /// The serialized form of the instance state now (what [`Abi::serialize`] gives for
+    /// a [`Abi::snapshot`] taken now) but its last four bytes (the CRC-32 of the others),
+    /// in `out`.
+    fn serialize_current(&self, out: &mut Vec<u8>);
     /// Parse a serialized state; nothing is modified.
     fn deserialize(&self, bytes: &[u8]) -> Result<Self::Snapshot, String>;
 }
@@ -323,6 +327,28 @@ fn new_state<I: Abi>(inst: &I, snap: I::Snapshot) -> *mut c_void {
 /// The refusal of a NULL `FMUstate*` argument.
 fn null_state_arg<I: Abi>(inst: &I, func: I::Func) -> I::Status {
     inst.fail(func, &format!("the {}* argument is NULL", I::FMU_STATE))
+}
+
+/// The serialized form of the state `fmi*GetFMU*state` would get now, but for its last
+/// four bytes (the CRC-32 of the others: a comparison of states does not need it), in
+/// `out`, with the status `fmi*GetFMU*state` would return (checked as it is: `func` is
+/// its function), without creating the state: for a test host that compares the whole
+/// instance state after every call.
+///
+/// # Safety
+/// `c` as the version's pointer contract says.
+pub(crate) unsafe fn current_state<I: Abi>(
+    c: *mut c_void,
+    func: I::Func,
+    out: &mut Vec<u8>,
+) -> c_int {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_instance::<I>(c, func, |i| {
+            i.serialize_current(out);
+            I::OK
+        })
+    }
 }
 
 /// `fmi*GetFMU*state`: a new state if `*state` is NULL, else `*state` is overwritten.
