@@ -16,8 +16,10 @@ use super::Params;
 use super::recent::Recent;
 use crate::design::{self, Design};
 
-/// How many parameter sets are kept.
-pub const CAPACITY: usize = 8;
+/// How many parameter sets are kept: enough for a host that goes back and forth between
+/// a few dozen parameter sets (a tuning session, a fuzzer mutating its corpus) to design
+/// each once.
+pub const CAPACITY: usize = 64;
 
 static CACHE: Recent<Result<Arc<Design>, String>> = Recent::new(CAPACITY);
 
