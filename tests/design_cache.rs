@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use udesmc::config::Config;
 use udesmc::fmu::Params;
-use udesmc::fmu::designs::{CAPACITY, design_of};
+use udesmc::fmu::designs::{CAPACITY, design_of, retuned_of};
 
 #[test]
 fn each_parameter_set_is_designed_once_and_kept_bit_for_bit() {
@@ -53,6 +53,34 @@ fn each_parameter_set_is_designed_once_and_kept_bit_for_bit() {
     z.a[i] = -0.0;
     let d = design_of(&z, &z.spec().unwrap()).unwrap();
     assert!(!Arc::ptr_eq(&a, &d));
+
+    // a retuned design is kept under its parameters' key and is their design
+    let mut t = p.clone();
+    t.k[0] *= 3.0;
+    let tuned = retuned_of(&a, &t, &t.spec().unwrap()).unwrap();
+    assert!(Arc::ptr_eq(
+        &tuned,
+        &design_of(&t, &t.spec().unwrap()).unwrap()
+    ));
+    assert!(Arc::ptr_eq(
+        &tuned,
+        &retuned_of(&a, &t, &t.spec().unwrap()).unwrap()
+    ));
+    assert_eq!(
+        format!("{:?}", udesmc::design::design(&t.spec().unwrap()).unwrap()),
+        format!("{tuned:?}"),
+        "the retuned design is the design"
+    );
+    let mut huge = p.clone();
+    huge.k[0] = 1e300;
+    let e1 = retuned_of(&a, &huge, &huge.spec().unwrap()).unwrap_err();
+    assert_eq!(
+        e1,
+        udesmc::design::design(&huge.spec().unwrap())
+            .unwrap_err()
+            .to_string()
+    );
+    assert_eq!(e1, design_of(&huge, &huge.spec().unwrap()).unwrap_err());
 
     // the least recently used set is dropped once CAPACITY others were designed
     assert!(Arc::ptr_eq(&a, &design_of(&p, &spec).unwrap()));

@@ -35,3 +35,20 @@ pub fn design_of(params: &Params, spec: &design::DesignSpec) -> Result<Arc<Desig
             .map_err(|e| e.to_string())
     })
 }
+
+/// The design of `params` (whose specification `spec` differs from `base`'s own at most in
+/// the tunables `k`, `u_min`, `u_max`): `base.retuned(spec)`, which is what
+/// [`design::design`] returns for `spec` bit for bit (or the same refusal), so it is kept
+/// in the same cache under the same key (a `k` tuned back and forth is checked once per
+/// value).
+pub fn retuned_of(
+    base: &Design,
+    params: &Params,
+    spec: &design::DesignSpec,
+) -> Result<Arc<Design>, String> {
+    let mut key = Vec::new();
+    params.serialize(&mut key);
+    CACHE.get_or_compute(key, || {
+        base.retuned(spec).map(Arc::new).map_err(|e| e.to_string())
+    })
+}

@@ -276,7 +276,7 @@ impl ControllerFmu {
             // (the design in force retuned: only what depends on k; before the first
             // design, the design of these parameters, kept for fmi*ExitInitializationMode)
             match &self.design {
-                Some(d) => d.retuned(&spec).map(drop).map_err(|e| e.to_string()),
+                Some(d) => designs::retuned_of(d, &p, &spec).map(drop),
                 None => designs::design_of(&p, &spec).map(drop),
             }
             .map_err(|e| format!("the design refuses k = {:?}: {e}", p.k))?;
