@@ -33,6 +33,7 @@ pub fn target() -> &'static Target {
             current_state: fmi_layer::fmi2::abi::current_state::<udesmc::fmu::ControllerFmu>,
             // one second of 1 ms samples: each sample runs the same code
             max_inner_steps: 1e3,
+            fixed_designs: true,
             // one sample per T_s
             inner_steps: |get, h| h / get("sample_period"),
         }

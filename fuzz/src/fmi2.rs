@@ -258,6 +258,11 @@ pub struct Target {
     /// The most inner steps of a step the bodies make (a step's time grows with them;
     /// the controller's are samples, whose code is the same for each).
     pub max_inner_steps: f64,
+    /// Whether [`call_sequence`] sets parameters only to a few fixed values (see
+    /// `design_value`): for the controller, whose design of a new parameter set took most
+    /// of the target's time (the `config` and `*_state` targets design arbitrary
+    /// parameters).
+    pub fixed_designs: bool,
     /// `fmi_layer::fmi2::abi::current_state` of the FMU's model: the instance's serialized
     /// state without creating an FMU state, the oracle's fingerprint after every call.
     pub current_state: CurrentState,
@@ -285,6 +290,8 @@ struct Vrs {
     real_io: Vec<u32>,
     /// The Real outputs (finite whenever read with fmi2OK).
     real_out: Vec<u32>,
+    /// The Real parameters and their start values.
+    real_param: Vec<(u32, f64)>,
 }
 
 impl Vrs {
@@ -296,11 +303,15 @@ impl Vrs {
             string: vec![],
             real_io: vec![],
             real_out: vec![],
+            real_param: vec![],
         };
         for s in &d.variables {
             match s.kind {
-                VarKind::Real { .. } => {
+                VarKind::Real { start, .. } => {
                     v.real.push(s.value_reference);
+                    if s.causality == Causality::Parameter {
+                        v.real_param.push((s.value_reference, start.unwrap_or(0.0)));
+                    }
                     if matches!(s.causality, Causality::Input | Causality::Output) {
                         v.real_io.push(s.value_reference);
                     }
@@ -884,6 +895,21 @@ impl Bytes<'_> {
     }
 }
 
+/// A value for a parameter the design depends on ([`Target::fixed_designs`]), of kind
+/// `mode`: its start value, that times 1.25, zero, the start value negated, or one the
+/// FMU refuses (NaN, 1e300); so the designs an input can reach are few and each is
+/// designed once per process (the FMU's design cache).
+fn design_value(mode: u8, start: f64) -> f64 {
+    match mode % 6 {
+        0 => start,
+        1 => start * 1.25,
+        2 => 0.0,
+        3 => -start,
+        4 => f64::NAN,
+        _ => 1e300,
+    }
+}
+
 /// One FMU-state slot of the host.
 struct Slot {
     s: FmuState,
@@ -951,7 +977,17 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                     let vrs: Vec<u32> = (0..n)
                         .map(|_| b.vr(if op == 5 { &v.real_io } else { &v.real }))
                         .collect();
-                    let vals: Vec<f64> = (0..n).map(|_| b.f64()).collect();
+                    // parameters of the controller from a few fixed values (one kind a call)
+                    let mode = t.fixed_designs.then(|| b.u8());
+                    let vals: Vec<f64> = vrs
+                        .iter()
+                        .map(
+                            |vr| match (mode, v.real_param.iter().find(|p| p.0 == *vr)) {
+                                (Some(m), Some(&(_, start))) => design_value(m, start),
+                                _ => b.f64(),
+                            },
+                        )
+                        .collect();
                     (F::Set, (a.set_real)(h.c, vrs.as_ptr(), n, vals.as_ptr()))
                 }
                 7 => {

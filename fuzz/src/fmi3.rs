@@ -19,7 +19,7 @@ use fmi_layer::fmi3::abi::{
     Boolean3, Fmi3Instance, FmuState3, InstanceEnvironment, LogMessageCallback, StatusCode3,
     String3, UnusedCallback, ValueReference3,
 };
-use fmi_layer::fmi3::variables::{Causality3, Fmi3Description, Type3};
+use fmi_layer::fmi3::variables::{Causality3, Fmi3Description, Start, Type3};
 
 const OK: StatusCode3 = 0;
 const WARNING: StatusCode3 = 1;
@@ -171,6 +171,11 @@ pub struct Target {
     /// the controller's are samples, whose code is the same for each; the FMUs refuse
     /// steps above 1e7 themselves).
     pub max_inner_steps: f64,
+    /// Whether [`call_sequence`] sets parameters only to a few fixed values (see
+    /// `Bytes::design_values`): for the controller, whose design of a new parameter set
+    /// took most of the target's time (the `config` and `*_state` targets design
+    /// arbitrary parameters).
+    pub fixed_designs: bool,
     /// `fmi_layer::fmi3::abi::current_state` of the FMU's model: the instance's serialized
     /// state without creating an FMU state, the oracle's fingerprint after every call.
     pub current_state: CurrentState,
@@ -682,6 +687,25 @@ impl Bytes<'_> {
         self.0.is_empty()
     }
     /// A value from a table of interesting reals (or raw bits).
+    /// Values for a parameter the design depends on ([`Target::fixed_designs`]), all of
+    /// one kind: its start values, those times 1.25, zeros, the start values negated, or
+    /// one the FMU refuses (NaN, 1e300); so the designs an input can reach are few and
+    /// each is designed once per process (the FMU's design cache).
+    fn design_values(&mut self, start: &[f64]) -> Vec<f64> {
+        let mode = self.u8() % 6;
+        start
+            .iter()
+            .map(|&s| match mode {
+                0 => s,
+                1 => s * 1.25,
+                2 => 0.0,
+                3 => -s,
+                4 => f64::NAN,
+                _ => 1e300,
+            })
+            .collect()
+    }
+
     fn real(&mut self) -> f64 {
         const TABLE: [f64; 16] = [
             0.0,
@@ -775,13 +799,17 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                         .float
                         .get(b.u8() as usize % v.float.len().max(1))
                         .unwrap_or(&0);
-                    let n = t
-                        .vars
-                        .variables
-                        .iter()
-                        .find(|x| x.value_reference == vr)
-                        .map_or(1, |x| x.len());
-                    let vals: Vec<f64> = (0..n).map(|_| b.real()).collect();
+                    let var = t.vars.variables.iter().find(|x| x.value_reference == vr);
+                    let n = var.map_or(1, |x| x.len());
+                    let vals: Vec<f64> = match var {
+                        Some(x) if t.fixed_designs && x.causality == Causality3::Parameter => {
+                            match &x.start {
+                                Some(Start::Float64(s)) => b.design_values(s),
+                                _ => vec![f64::NAN; n],
+                            }
+                        }
+                        _ => (0..n).map(|_| b.real()).collect(),
+                    };
                     let nv = if b.u8() & 7 == 0 { n + 1 } else { n };
                     let mut vals = vals;
                     vals.resize(nv, 0.0);

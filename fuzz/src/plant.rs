@@ -21,6 +21,7 @@ pub fn target() -> &'static Target {
         current_state: fmi_layer::fmi2::abi::current_state::<flexjoint::fmu::FlexibleJointFmu>,
         // as many as before issue 19's item 5 (the plant's call targets were not in it)
         max_inner_steps: 1e5,
+        fixed_designs: false,
         // the integrator's substeps (capped at 1e9 by the plant)
         inner_steps: |get, h| {
             let p = flexjoint::physics::JointParams {

@@ -29,6 +29,7 @@ pub fn target() -> &'static Target {
         current_state: fmi_layer::fmi3::abi::current_state::<flexjoint::fmu::FlexibleJointFmu>,
         // as many as before issue 19's item 5 (the plant's call targets were not in it)
         max_inner_steps: 1e5,
+        fixed_designs: false,
         // the integrator's substeps
         inner_steps: |get, h| {
             let p = flexjoint::physics::JointParams {
