@@ -202,6 +202,8 @@ struct Vrs {
     clocks: Vec<u32>,
     outputs: Vec<u32>,
     n_outputs: usize,
+    /// The Float64 parameters: value reference and start values.
+    params: Vec<(u32, Vec<f64>)>,
 }
 
 impl Vrs {
@@ -229,6 +231,15 @@ impl Vrs {
             clocks,
             outputs: outs.iter().map(|v| v.value_reference).collect(),
             n_outputs: outs.iter().map(|v| v.len()).sum(),
+            params: d
+                .variables
+                .iter()
+                .filter(|v| v.causality == Causality3::Parameter)
+                .filter_map(|v| match &v.start {
+                    Some(Start::Float64(s)) => Some((v.value_reference, s.clone())),
+                    _ => None,
+                })
+                .collect(),
         }
     }
 }
@@ -687,23 +698,37 @@ impl Bytes<'_> {
         self.0.is_empty()
     }
     /// A value from a table of interesting reals (or raw bits).
-    /// Values for a parameter the design depends on ([`Target::fixed_designs`]), all of
-    /// one kind: its start values, those times 1.25, zeros, the start values negated, or
-    /// one the FMU refuses (NaN, 1e300); so the designs an input can reach are few and
-    /// each is designed once per process (the FMU's design cache).
-    fn design_values(&mut self, start: &[f64]) -> Vec<f64> {
-        let mode = self.u8() % 6;
-        start
-            .iter()
-            .map(|&s| match mode {
-                0 => s,
-                1 => s * 1.25,
-                2 => 0.0,
-                3 => -s,
-                4 => f64::NAN,
-                _ => 1e300,
-            })
-            .collect()
+    /// A call's value references and values for parameter `i` of `params` (the Float64
+    /// parameters and their start values) under [`Target::fixed_designs`]: parameter `i`
+    /// alone set to its start values or to NaN (refused), or every parameter set to its
+    /// start values but `i`, which is scaled by 1.25, zeroed or negated. The parameter
+    /// sets a sequence can reach are then the start set and these `3 x params.len()`
+    /// (33 for the controller's 11), each designed once per process (the FMU's design
+    /// cache holds 64); its Int32 parameters (`filter_order`, `observer_design`) take
+    /// their start value or one that is refused.
+    fn parameter_set(&mut self, params: &[(u32, Vec<f64>)], i: usize) -> (Vec<u32>, Vec<f64>) {
+        let kind = self.u8() % 5;
+        let one = |x: f64| (vec![params[i].0], params[i].1.iter().map(|_| x).collect());
+        match kind {
+            0 => (vec![params[i].0], params[i].1.clone()),
+            1 => one(f64::NAN),
+            _ => {
+                let vrs = params.iter().map(|p| p.0).collect();
+                let vals = params
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(j, (_, s))| {
+                        s.iter().map(move |&x| match (j == i, kind) {
+                            (false, _) => x,
+                            (true, 2) => x * 1.25,
+                            (true, 3) => 0.0,
+                            (true, _) => -x,
+                        })
+                    })
+                    .collect();
+                (vrs, vals)
+            }
+        }
     }
 
     fn real(&mut self) -> f64 {
@@ -799,21 +824,26 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                         .float
                         .get(b.u8() as usize % v.float.len().max(1))
                         .unwrap_or(&0);
-                    let var = t.vars.variables.iter().find(|x| x.value_reference == vr);
-                    let n = var.map_or(1, |x| x.len());
-                    let vals: Vec<f64> = match var {
-                        Some(x) if t.fixed_designs && x.causality == Causality3::Parameter => {
-                            match &x.start {
-                                Some(Start::Float64(s)) => b.design_values(s),
-                                _ => vec![f64::NAN; n],
-                            }
+                    let n = t
+                        .vars
+                        .variables
+                        .iter()
+                        .find(|x| x.value_reference == vr)
+                        .map_or(1, |x| x.len());
+                    let param = v.params.iter().position(|p| p.0 == vr);
+                    match param.filter(|_| t.fixed_designs) {
+                        // a parameter of the controller: one of the fixed parameter sets
+                        Some(i) => {
+                            let (vrs, vals) = b.parameter_set(&v.params, i);
+                            (a.set_float64)(h.c, vrs.as_ptr(), vrs.len(), vals.as_ptr(), vals.len())
                         }
-                        _ => (0..n).map(|_| b.real()).collect(),
-                    };
-                    let nv = if b.u8() & 7 == 0 { n + 1 } else { n };
-                    let mut vals = vals;
-                    vals.resize(nv, 0.0);
-                    (a.set_float64)(h.c, &vr, 1, vals.as_ptr(), nv)
+                        None => {
+                            let mut vals: Vec<f64> = (0..n).map(|_| b.real()).collect();
+                            let nv = if b.u8() & 7 == 0 { n + 1 } else { n };
+                            vals.resize(nv, 0.0);
+                            (a.set_float64)(h.c, &vr, 1, vals.as_ptr(), nv)
+                        }
+                    }
                 }
                 2 => (a.exit_init)(h.c),
                 3 => {
@@ -821,7 +851,23 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                         .int
                         .get(b.u8() as usize % v.int.len().max(1))
                         .unwrap_or(&0);
-                    let x = i32::from(b.u8() as i8);
+                    let x = if t.fixed_designs {
+                        // the controller's Int32 variables are parameters of its design:
+                        // the start value or two that are refused (at the set or the design)
+                        let start = t
+                            .vars
+                            .variables
+                            .iter()
+                            .find(|x| x.value_reference == vr)
+                            .and_then(|x| match &x.start {
+                                Some(Start::Int32(s)) => s.first().copied(),
+                                _ => None,
+                            })
+                            .unwrap_or(0);
+                        [start, -1, i32::MAX][(b.u8() % 3) as usize]
+                    } else {
+                        i32::from(b.u8() as i8)
+                    };
                     (a.set_int32)(h.c, &vr, 1, &x, 1)
                 }
                 4 => (a.enter_event_mode)(h.c),
