@@ -12,6 +12,9 @@
 //! the stable corpus replay tests (`tests/fuzz_corpus.rs`, `plant/tests/fuzz_corpus.rs`).
 #![allow(dead_code)]
 
+#[path = "param_sets.rs"]
+mod param_sets;
+
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
 use std::ptr::{null, null_mut};
 
@@ -258,10 +261,9 @@ pub struct Target {
     /// The most inner steps of a step the bodies make (a step's time grows with them;
     /// the controller's are samples, whose code is the same for each).
     pub max_inner_steps: f64,
-    /// Whether [`call_sequence`] sets parameters only to a few fixed values (see
-    /// `design_value`): for the controller, whose design of a new parameter set took most
-    /// of the target's time (the `config` and `*_state` targets design arbitrary
-    /// parameters).
+    /// Whether [`call_sequence`] sets parameters only to the fixed parameter sets of
+    /// `param_sets.rs` (the controller, whose designs of new random parameter sets took
+    /// most of the target's time).
     pub fixed_designs: bool,
     /// `fmi_layer::fmi2::abi::current_state` of the FMU's model: the instance's serialized
     /// state without creating an FMU state, the oracle's fingerprint after every call.
@@ -290,8 +292,11 @@ struct Vrs {
     real_io: Vec<u32>,
     /// The Real outputs (finite whenever read with fmi2OK).
     real_out: Vec<u32>,
-    /// The Real parameters and their start values.
-    real_param: Vec<(u32, f64)>,
+    /// The Real parameters, the elements of one array (`A[1,1]`, ...) together, and their
+    /// start values.
+    params: Vec<param_sets::Param>,
+    /// The start value of each Integer variable.
+    integer_start: Vec<i32>,
 }
 
 impl Vrs {
@@ -303,14 +308,30 @@ impl Vrs {
             string: vec![],
             real_io: vec![],
             real_out: vec![],
-            real_param: vec![],
+            params: vec![],
+            integer_start: vec![],
         };
+        let mut groups: Vec<(String, param_sets::Param)> = vec![];
         for s in &d.variables {
             match s.kind {
                 VarKind::Real { start, .. } => {
                     v.real.push(s.value_reference);
                     if s.causality == Causality::Parameter {
-                        v.real_param.push((s.value_reference, start.unwrap_or(0.0)));
+                        let base = s.name.split('[').next().unwrap_or(&s.name);
+                        let same = |q: &&mut (String, param_sets::Param)| q.0 == base;
+                        match groups.iter_mut().find(same) {
+                            Some((_, p)) => {
+                                p.vrs.push(s.value_reference);
+                                p.start.push(start.unwrap_or(0.0));
+                            }
+                            None => groups.push((
+                                base.to_string(),
+                                param_sets::Param {
+                                    vrs: vec![s.value_reference],
+                                    start: vec![start.unwrap_or(0.0)],
+                                },
+                            )),
+                        }
                     }
                     if matches!(s.causality, Causality::Input | Causality::Output) {
                         v.real_io.push(s.value_reference);
@@ -319,11 +340,15 @@ impl Vrs {
                         v.real_out.push(s.value_reference);
                     }
                 }
-                VarKind::Integer { .. } => v.integer.push(s.value_reference),
+                VarKind::Integer { start, .. } => {
+                    v.integer.push(s.value_reference);
+                    v.integer_start.push(start.unwrap_or(0));
+                }
                 VarKind::Boolean { .. } => v.boolean.push(s.value_reference),
                 VarKind::String { .. } => v.string.push(s.value_reference),
             }
         }
+        v.params = groups.into_iter().map(|g| g.1).collect();
         v
     }
 }
@@ -895,21 +920,6 @@ impl Bytes<'_> {
     }
 }
 
-/// A value for a parameter the design depends on ([`Target::fixed_designs`]), of kind
-/// `mode`: its start value, that times 1.25, zero, the start value negated, or one the
-/// FMU refuses (NaN, 1e300); so the designs an input can reach are few and each is
-/// designed once per process (the FMU's design cache).
-fn design_value(mode: u8, start: f64) -> f64 {
-    match mode % 6 {
-        0 => start,
-        1 => start * 1.25,
-        2 => 0.0,
-        3 => -start,
-        4 => f64::NAN,
-        _ => 1e300,
-    }
-}
-
 /// One FMU-state slot of the host.
 struct Slot {
     s: FmuState,
@@ -977,18 +987,31 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                     let vrs: Vec<u32> = (0..n)
                         .map(|_| b.vr(if op == 5 { &v.real_io } else { &v.real }))
                         .collect();
-                    // parameters of the controller from a few fixed values (one kind a call)
-                    let mode = t.fixed_designs.then(|| b.u8());
-                    let vals: Vec<f64> = vrs
-                        .iter()
-                        .map(
-                            |vr| match (mode, v.real_param.iter().find(|p| p.0 == *vr)) {
-                                (Some(m), Some(&(_, start))) => design_value(m, start),
-                                _ => b.f64(),
-                            },
-                        )
-                        .collect();
-                    (F::Set, (a.set_real)(h.c, vrs.as_ptr(), n, vals.as_ptr()))
+                    let param = vrs
+                        .first()
+                        .and_then(|vr| v.params.iter().position(|p| p.vrs.contains(vr)));
+                    match param.filter(|_| t.fixed_designs) {
+                        // a parameter of the controller: one of the fixed parameter sets
+                        Some(i) => {
+                            let (vrs, vals) = param_sets::call(&v.params, i, b.u8());
+                            (
+                                F::Set,
+                                (a.set_real)(h.c, vrs.as_ptr(), vrs.len(), vals.as_ptr()),
+                            )
+                        }
+                        None => {
+                            let vals: Vec<f64> = vrs
+                                .iter()
+                                .map(|vr| {
+                                    // (no other parameter in the call, see `fixed_designs`)
+                                    let p = t.fixed_designs
+                                        && v.params.iter().any(|p| p.vrs.contains(vr));
+                                    if p { f64::NAN } else { b.f64() }
+                                })
+                                .collect();
+                            (F::Set, (a.set_real)(h.c, vrs.as_ptr(), n, vals.as_ptr()))
+                        }
+                    }
                 }
                 7 => {
                     let n = b.count();
@@ -1001,7 +1024,19 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                 8 => {
                     let n = b.count();
                     let vrs: Vec<u32> = (0..n).map(|_| b.vr(&v.integer)).collect();
-                    let vals: Vec<c_int> = (0..n).map(|_| b.u8() as i8 as c_int).collect();
+                    let vals: Vec<c_int> = vrs
+                        .iter()
+                        .map(|vr| {
+                            let x = b.u8();
+                            match v.integer.iter().position(|i| i == vr) {
+                                // the controller's Integer variables are design parameters
+                                Some(i) if t.fixed_designs => {
+                                    param_sets::integer(v.integer_start[i], x)
+                                }
+                                _ => x as i8 as c_int,
+                            }
+                        })
+                        .collect();
                     (F::Set, (a.set_integer)(h.c, vrs.as_ptr(), n, vals.as_ptr()))
                 }
                 9 => {

@@ -12,6 +12,9 @@
 //! `plant/tests/fuzz_corpus_fmi3.rs`).
 #![allow(dead_code)]
 
+#[path = "param_sets.rs"]
+mod param_sets;
+
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
@@ -171,10 +174,9 @@ pub struct Target {
     /// the controller's are samples, whose code is the same for each; the FMUs refuse
     /// steps above 1e7 themselves).
     pub max_inner_steps: f64,
-    /// Whether [`call_sequence`] sets parameters only to a few fixed values (see
-    /// `Bytes::design_values`): for the controller, whose design of a new parameter set
-    /// took most of the target's time (the `config` and `*_state` targets design
-    /// arbitrary parameters).
+    /// Whether [`call_sequence`] sets parameters only to the fixed parameter sets of
+    /// `param_sets.rs` (the controller, whose designs of new random parameter sets took
+    /// most of the target's time).
     pub fixed_designs: bool,
     /// `fmi_layer::fmi3::abi::current_state` of the FMU's model: the instance's serialized
     /// state without creating an FMU state, the oracle's fingerprint after every call.
@@ -202,8 +204,8 @@ struct Vrs {
     clocks: Vec<u32>,
     outputs: Vec<u32>,
     n_outputs: usize,
-    /// The Float64 parameters: value reference and start values.
-    params: Vec<(u32, Vec<f64>)>,
+    /// The Float64 parameters and their start values.
+    params: Vec<param_sets::Param>,
 }
 
 impl Vrs {
@@ -236,7 +238,10 @@ impl Vrs {
                 .iter()
                 .filter(|v| v.causality == Causality3::Parameter)
                 .filter_map(|v| match &v.start {
-                    Some(Start::Float64(s)) => Some((v.value_reference, s.clone())),
+                    Some(Start::Float64(s)) => Some(param_sets::Param {
+                        vrs: vec![v.value_reference],
+                        start: s.clone(),
+                    }),
                     _ => None,
                 })
                 .collect(),
@@ -698,39 +703,6 @@ impl Bytes<'_> {
         self.0.is_empty()
     }
     /// A value from a table of interesting reals (or raw bits).
-    /// A call's value references and values for parameter `i` of `params` (the Float64
-    /// parameters and their start values) under [`Target::fixed_designs`]: parameter `i`
-    /// alone set to its start values or to NaN (refused), or every parameter set to its
-    /// start values but `i`, which is scaled by 1.25, zeroed or negated. The parameter
-    /// sets a sequence can reach are then the start set and these `3 x params.len()`
-    /// (33 for the controller's 11), each designed once per process (the FMU's design
-    /// cache holds 64); its Int32 parameters (`filter_order`, `observer_design`) take
-    /// their start value or one that is refused.
-    fn parameter_set(&mut self, params: &[(u32, Vec<f64>)], i: usize) -> (Vec<u32>, Vec<f64>) {
-        let kind = self.u8() % 5;
-        let one = |x: f64| (vec![params[i].0], params[i].1.iter().map(|_| x).collect());
-        match kind {
-            0 => (vec![params[i].0], params[i].1.clone()),
-            1 => one(f64::NAN),
-            _ => {
-                let vrs = params.iter().map(|p| p.0).collect();
-                let vals = params
-                    .iter()
-                    .enumerate()
-                    .flat_map(|(j, (_, s))| {
-                        s.iter().map(move |&x| match (j == i, kind) {
-                            (false, _) => x,
-                            (true, 2) => x * 1.25,
-                            (true, 3) => 0.0,
-                            (true, _) => -x,
-                        })
-                    })
-                    .collect();
-                (vrs, vals)
-            }
-        }
-    }
-
     fn real(&mut self) -> f64 {
         const TABLE: [f64; 16] = [
             0.0,
@@ -830,11 +802,11 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                         .iter()
                         .find(|x| x.value_reference == vr)
                         .map_or(1, |x| x.len());
-                    let param = v.params.iter().position(|p| p.0 == vr);
+                    let param = v.params.iter().position(|p| p.vrs[0] == vr);
                     match param.filter(|_| t.fixed_designs) {
                         // a parameter of the controller: one of the fixed parameter sets
                         Some(i) => {
-                            let (vrs, vals) = b.parameter_set(&v.params, i);
+                            let (vrs, vals) = param_sets::call(&v.params, i, b.u8());
                             (a.set_float64)(h.c, vrs.as_ptr(), vrs.len(), vals.as_ptr(), vals.len())
                         }
                         None => {
@@ -864,7 +836,7 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                                 _ => None,
                             })
                             .unwrap_or(0);
-                        [start, -1, i32::MAX][(b.u8() % 3) as usize]
+                        param_sets::integer(start, b.u8())
                     } else {
                         i32::from(b.u8() as i8)
                     };
