@@ -1191,9 +1191,21 @@ pub fn call_sequence(t: &'static Target, data: &[u8]) -> Outcome {
                         );
                         assert_eq!(r, OK);
                         if x != 0 && !blob.is_empty() {
-                            let i = at % blob.len();
+                            let fix = short & 1 == 0;
+                            // Under `fixed_designs` a corruption the envelope is fixed for
+                            // stays in its header (the FMI state, the times): an accepted
+                            // corrupted payload is a new parameter set, designed on
+                            // deserialization (what `controller_state` fuzzes); a corrupted
+                            // payload is still sent, with its CRC wrong.
+                            let header = state_code_offset(&blob).map_or(blob.len(), |o| o + 18);
+                            let n = if fix && t.fixed_designs {
+                                header.min(blob.len())
+                            } else {
+                                blob.len()
+                            };
+                            let i = at % n;
                             blob[i] ^= x;
-                            if short & 1 == 0 {
+                            if fix {
                                 fix_envelope(&mut blob);
                             }
                         }
