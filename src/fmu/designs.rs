@@ -27,13 +27,7 @@ static CACHE: Recent<Result<Arc<Design>, String>> = Recent::new(CAPACITY);
 /// (`DesignError`'s message): computed on the first call for these parameters, then
 /// taken from the cache.
 pub fn design_of(params: &Params, spec: &design::DesignSpec) -> Result<Arc<Design>, String> {
-    let mut key = Vec::new();
-    params.serialize(&mut key);
-    CACHE.get_or_compute(key, || {
-        design::design(spec)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    })
+    cached(params, || design::design(spec))
 }
 
 /// The design of `params` (whose specification `spec` differs from `base`'s own at most in
@@ -46,9 +40,15 @@ pub fn retuned_of(
     params: &Params,
     spec: &design::DesignSpec,
 ) -> Result<Arc<Design>, String> {
+    cached(params, || base.retuned(spec))
+}
+
+/// The entry of `params` (keyed by their serialization), computed by `design` on a miss.
+fn cached(
+    params: &Params,
+    design: impl FnOnce() -> Result<Design, design::DesignError>,
+) -> Result<Arc<Design>, String> {
     let mut key = Vec::new();
     params.serialize(&mut key);
-    CACHE.get_or_compute(key, || {
-        base.retuned(spec).map(Arc::new).map_err(|e| e.to_string())
-    })
+    CACHE.get_or_compute(key, || design().map(Arc::new).map_err(|e| e.to_string()))
 }

@@ -891,12 +891,8 @@ impl<M: Model> crate::shared::abi::Abi for Instance<M> {
         self.layer = s.layer;
     }
 
-    /// The serialized form of `s` (see [`crate::envelope`]).
-    fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
-        let mut out = Vec::new();
-        self.encode(&s.model, &s.layer, &mut out);
-        envelope::seal(&mut out);
-        out
+    fn encode_snapshot(&self, s: &Snapshot<M>, out: &mut Vec<u8>) {
+        self.encode(&s.model, &s.layer, out);
     }
 
     fn serialize_current(&self, out: &mut Vec<u8>) {

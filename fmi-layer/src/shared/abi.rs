@@ -53,12 +53,19 @@ pub(crate) trait Abi: Sized {
     fn snapshot(&self) -> Self::Snapshot;
     /// Make `snap` the instance state.
     fn restore(&mut self, snap: &Self::Snapshot);
-    /// The serialized form of `snap`.
-    fn serialize(&self, snap: &Self::Snapshot) -> Vec<u8>;
-    /// The serialized form of the instance state now (what [`Abi::serialize`] gives for
-    /// a [`Abi::snapshot`] taken now) but its last four bytes (the CRC-32 of the others),
+    /// The serialized form of `snap` but its CRC-32 ([`crate::envelope::encode_into`]),
     /// in `out`.
+    fn encode_snapshot(&self, snap: &Self::Snapshot, out: &mut Vec<u8>);
+    /// What [`Abi::encode_snapshot`] writes for a [`Abi::snapshot`] taken now, without
+    /// taking it.
     fn serialize_current(&self, out: &mut Vec<u8>);
+    /// The serialized form of `snap`: the envelope, sealed with its CRC-32.
+    fn serialize(&self, snap: &Self::Snapshot) -> Vec<u8> {
+        let mut out = Vec::new();
+        self.encode_snapshot(snap, &mut out);
+        crate::envelope::seal(&mut out);
+        out
+    }
     /// Parse a serialized state; nothing is modified.
     fn deserialize(&self, bytes: &[u8]) -> Result<Self::Snapshot, String>;
 }
